@@ -19,10 +19,11 @@ fn sphere() -> ShapeSpec {
     Shape::sphere(1.0).unwrap().spec()
 }
 
-/// Small sphere packings at U_tol = 1e-10 are far below the pressure at which extra contacts
-/// appear (p N² ≪ 1), so with rattlers removed they must be exactly isostatic: N_c = 3N′ − 2.
+/// Sphere packings at onset (U/N ≈ 1e-16, where finite pressure adds no contacts) must be exactly
+/// isostatic with rattlers removed: N_c = 3N′ − 2. The paper's packing at U_tol = 1e-10 is
+/// recorded beside it, a hair above in φ (U ∝ (φ − φ_J)², so Δφ ≲ 1e-4) and never hypostatic.
 #[test]
-fn small_sphere_packings_are_isostatic() {
+fn sphere_packings_are_isostatic_at_onset() {
     for seed in 1..=3 {
         let p = pack(&req(sphere(), 64, seed), |_| {}).unwrap();
         let s = p.summary.as_ref().unwrap();
@@ -30,11 +31,21 @@ fn small_sphere_packings_are_isostatic() {
         assert_eq!(s.n_contacts, 3 * n_prime - 2, "seed {seed}: {s:?}");
         assert!(s.confirmed, "seed {seed} not confirmed");
         assert!(
-            s.u_per_particle > 1e-10 && s.u_per_particle < 2e-10,
+            s.u_per_particle > 1e-16 && s.u_per_particle < 2e-16,
             "{}",
             s.u_per_particle
         );
         assert!(s.phi > 0.58 && s.phi < 0.66, "φ_J = {}", s.phi);
+        let at = &s.extra["at_u_tol"];
+        let u = at["u_per_particle"].as_f64().unwrap();
+        assert!(u > 1e-10 && u < 2e-10, "{u}");
+        let phi = at["phi"].as_f64().unwrap();
+        assert!(phi > s.phi && phi - s.phi < 1e-4, "{phi} vs {}", s.phi);
+        let (nc, iso) = (
+            at["n_contacts"].as_u64().unwrap(),
+            at["n_contacts_iso"].as_u64().unwrap(),
+        );
+        assert!(nc >= iso, "hypostatic at U_tol: {nc} < {iso}");
     }
 }
 

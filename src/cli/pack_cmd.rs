@@ -67,6 +67,10 @@ pub struct PackArgs {
     /// Energy tolerance per particle U_tol.
     #[arg(long, default_value_t = 1e-10)]
     u_tol: f64,
+    /// Energy per particle at which the contact network is measured: the bisection goes on from
+    /// the U_tol packing to onset (finite pressure adds contacts); equal to --u-tol to stop there.
+    #[arg(long, default_value_t = 1e-16)]
+    onset_u_tol: f64,
     /// Force-balance threshold Δ.
     #[arg(long, default_value_t = 1e-4)]
     force_balance: f64,
@@ -123,6 +127,11 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         args.u_tol
     );
     ensure!(
+        args.onset_u_tol > 0.0 && args.onset_u_tol <= args.u_tol,
+        "--onset-u-tol must be in (0, --u-tol], got {}",
+        args.onset_u_tol
+    );
+    ensure!(
         args.force_balance > 0.0 && args.force_balance < 1.0,
         "--force-balance must be in (0, 1), got {}",
         args.force_balance
@@ -134,6 +143,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         delta_phi: args.delta_phi,
         fast_delta_phi: args.fast_delta_phi,
         u_tol: args.u_tol,
+        onset_u_tol: args.onset_u_tol,
         force_balance_tol: args.force_balance,
         minimizer: match args.minimizer {
             MinimizerArg::Lbfgs => Method::Lbfgs(LbfgsParams::default()),

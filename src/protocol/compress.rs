@@ -9,6 +9,11 @@
 //! U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
+//! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
+//! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). The
+//! bisection therefore continues to a second, much smaller target `onset_u_tol` (default 1e-16)
+//! and the contact network is measured there; the state at U_tol is reported beside it.
+//!
 //! A stalled minimiser looks jammed (physics.md): force balance is tested on the actual gradient,
 //! a stalled L-BFGS hands over to FIRE, and the final packing is confirmed by a second minimiser
 //! whose energy must not drop further.
@@ -29,6 +34,10 @@ pub struct Protocol1Params {
     pub fast_delta_phi: f64,
     /// Energy tolerance per particle U_tol (units of ε). Default 1e-10 (paper).
     pub u_tol: f64,
+    /// Energy per particle of the reported onset packing: the bisection goes on from the U_tol
+    /// packing to the first jammed packing with `onset_u_tol` < U/N < 2 `onset_u_tol`. Default
+    /// 1e-16; equal to `u_tol` to stop at the paper's packing.
+    pub onset_u_tol: f64,
     /// Force-balance threshold Δ on ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩. Default 1e-4 (paper).
     pub force_balance_tol: f64,
     /// Packing fraction of the initial dilute state. Default 0.1.
@@ -53,6 +62,7 @@ impl Default for Protocol1Params {
             delta_phi: 1e-3,
             fast_delta_phi: 1e-2,
             u_tol: 1e-10,
+            onset_u_tol: 1e-16,
             force_balance_tol: 1e-4,
             phi_init: 0.1,
             minimizer: Method::default(),
@@ -104,9 +114,23 @@ pub struct Progress {
     pub evaluations: usize,
 }
 
+/// The first jammed packing at U_tol < U/N < 2 U_tol (the paper's), before the bisection goes on
+/// to the onset packing.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AtUTol {
+    pub phi: f64,
+    pub u_per_particle: f64,
+    pub n_contacts: usize,
+    pub n_rattlers: usize,
+    pub n_contacts_iso: usize,
+    pub z: f64,
+}
+
 /// The jammed packing and its measurements.
 #[derive(Clone, Debug)]
 pub struct Jammed {
+    /// The paper's packing at U/N ≈ U_tol, if the bisection went on past it.
+    pub at_u_tol: Option<AtUTol>,
     pub system: System,
     pub phi: f64,
     pub u_per_particle: f64,
@@ -207,6 +231,8 @@ pub fn jam(
     if !(params.delta_phi > 0.0
         && params.fast_delta_phi >= params.delta_phi
         && params.u_tol > 0.0
+        && params.onset_u_tol > 0.0
+        && params.onset_u_tol <= params.u_tol
         && params.force_balance_tol > 0.0)
     {
         return Err(ProtocolError::BadParams(format!("{params:?}")));
@@ -217,8 +243,11 @@ pub fn jam(
     let mut fast = params.fast_delta_phi > params.delta_phi;
     let mut direction = 1.0;
     let mut last_unjammed = system.clone();
+    // the energy target: U_tol first, then onset_u_tol
+    let mut target = *params;
+    let mut at_u_tol = None;
     for k in 0..params.max_steps {
-        let r = relax(&mut system, params)?;
+        let r = relax(&mut system, &target)?;
         progress(&Progress {
             step: k,
             phi,
@@ -238,8 +267,23 @@ pub fn jam(
             set_phi(&mut system, phi);
             continue;
         }
-        if r.jammed && r.u_per_particle < 2.0 * params.u_tol {
-            return finish(system, params, k + 1, start_evals);
+        if r.jammed && r.u_per_particle < 2.0 * target.u_tol {
+            if target.u_tol > params.onset_u_tol {
+                // the paper's packing: record it, then bisect on towards onset
+                let contacts = system.last_contacts();
+                let net = network(system.n(), system.shape.dof(), &contacts);
+                at_u_tol = Some(AtUTol {
+                    phi: system.phi(),
+                    u_per_particle: r.u_per_particle,
+                    n_contacts: net.n_contacts,
+                    n_rattlers: net.n_rattlers,
+                    n_contacts_iso: net.n_contacts_iso,
+                    z: net.z,
+                });
+                target.u_tol = params.onset_u_tol;
+            } else {
+                return finish(system, params, at_u_tol, k + 1, start_evals);
+            }
         }
         if !r.jammed {
             last_unjammed = system.clone();
@@ -251,7 +295,7 @@ pub fn jam(
             direction = new_direction;
         }
         if step < 1e-12 * phi {
-            return finish(system, params, k + 1, start_evals);
+            return finish(system, params, at_u_tol, k + 1, start_evals);
         }
         phi += direction * step;
         set_phi(&mut system, phi);
@@ -263,6 +307,7 @@ pub fn jam(
 fn finish(
     mut system: System,
     params: &Protocol1Params,
+    at_u_tol: Option<AtUTol>,
     steps: usize,
     start_evals: u64,
 ) -> Result<Jammed, ProtocolError> {
@@ -284,10 +329,11 @@ fn finish(
         return Err(e.into());
     }
     let u1 = report.value;
-    let confirmed = u1 >= u0 * (1.0 - params.confirm_tol) && u1 / n > params.u_tol;
+    let confirmed = u1 >= u0 * (1.0 - params.confirm_tol) && u1 / n > params.onset_u_tol;
     let net = network(system.n(), system.shape.dof(), &contacts);
     let pressure = System::pressure(&contacts, system.pbc.volume());
     Ok(Jammed {
+        at_u_tol,
         phi: system.phi(),
         u_per_particle: u0 / n,
         pressure,

@@ -58,6 +58,12 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
         "contact_fallbacks".into(),
         j.system.counters.fallbacks.into(),
     );
+    if let Some(a) = &j.at_u_tol {
+        extra.insert(
+            "at_u_tol".into(),
+            serde_json::to_value(a).expect("record serialises"),
+        );
+    }
     let summary = Summary {
         phi: j.phi,
         z: j.network.z,
