@@ -9,7 +9,28 @@ default:
 test:
     cargo test --release
 
-# The main job: the contact-solver stability study, drawing figures/contact_stability.png.
+# The main job: Fig. 5 (redrawn from data/fig5.csv; `just fig5 --scale quick` recomputes it).
+fig5 *FLAGS:
+    cargo run --release -- fig 5 {{FLAGS}}
+
+# Fig. 3: validation against Donev et al. and Jiao et al.
+fig3 *FLAGS:
+    cargo run --release -- fig 3 {{FLAGS}}
+
+# Fig. 6: z_J against asphericity.
+fig6 *FLAGS:
+    cargo run --release -- fig 6 {{FLAGS}}
+
+# Fig. 12: the shape catalogue in the beta-A plane.
+fig12 *FLAGS:
+    cargo run --release -- fig 12 {{FLAGS}}
+
+# Every stage that exists, then the reproduction report paper/report.md.
+all *FLAGS:
+    cargo run --release -- fig all {{FLAGS}}
+    cargo run --release -- report
+
+# The contact-solver stability study, drawing figures/contact_stability.png.
 stability:
     cargo run --release -- contact-stability
 

@@ -34,3 +34,15 @@ pub fn write_csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
     let bytes = w.into_inner().context("flushing CSV")?;
     write_atomic(path, &bytes)
 }
+
+/// Reads a CSV table written by [`write_csv`]; a missing file or a malformed row is an error
+/// naming the file (and the row).
+pub fn read_csv<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    let mut r =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut out = Vec::new();
+    for (k, row) in r.deserialize().enumerate() {
+        out.push(row.with_context(|| format!("{}: row {}", path.display(), k + 1))?);
+    }
+    Ok(out)
+}

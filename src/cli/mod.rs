@@ -9,7 +9,9 @@
 //! failed), 2 for a usage error reported by clap. Errors are printed to stderr as one line,
 //! `error: outer: inner: …` (the `anyhow` chain), never as a panic.
 
+mod cache_cmd;
 mod contact_cmd;
+mod fig_cmd;
 mod pack_cmd;
 mod shape_cmd;
 mod speed_cmd;
@@ -43,6 +45,13 @@ pub enum Command {
     ContactSpeed(speed_cmd::SpeedArgs),
     /// Jammed packings by Protocol 1 (compression to jamming onset), through the cache.
     Pack(pack_cmd::PackArgs),
+    /// A figure of the paper (`3`, `5`, `6`, `12`, `all`, `list`): computes its table through
+    /// the cache at --scale, or redraws it from data/, into figures/.
+    Fig(fig_cmd::FigArgs),
+    /// The reproduction report, paper/report.md, from the tables in data/.
+    Report(fig_cmd::ReportArgs),
+    /// Merges packing caches of shards run apart into one.
+    CacheMerge(cache_cmd::CacheMergeArgs),
 }
 
 impl Command {
@@ -55,6 +64,9 @@ impl Command {
             Command::ContactStability(args) => stability_cmd::run(args),
             Command::ContactSpeed(args) => speed_cmd::run(args),
             Command::Pack(args) => pack_cmd::run(args),
+            Command::Fig(args) => fig_cmd::run(args),
+            Command::Report(args) => fig_cmd::report(args),
+            Command::CacheMerge(args) => cache_cmd::run(args),
         }
     }
 }

@@ -198,6 +198,19 @@ pub enum Lookup<T> {
     },
 }
 
+/// What [`Cache::merge_from`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MergeStats {
+    /// Entries copied.
+    pub copied: usize,
+    /// Entries already present with the same bytes.
+    pub present: usize,
+    /// Entries present with different bytes (kept, not overwritten).
+    pub conflicts: usize,
+    /// Corrupt source entries skipped.
+    pub corrupt: usize,
+}
+
 /// First line of an entry file.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -323,6 +336,65 @@ impl Cache {
         Ok(v)
     }
 
+    /// Copies every intact entry of `src` that this cache lacks (for merging the caches of
+    /// shards run apart). Entries are checked before they are copied: a corrupt one is counted
+    /// and skipped (left in place), and an entry this cache holds with different bytes is
+    /// counted as a conflict and not overwritten (the engine is deterministic, so a conflict
+    /// means two engine builds disagree).
+    pub fn merge_from(&self, src: &Cache) -> Result<MergeStats, CacheError> {
+        let mut stats = MergeStats::default();
+        let io_err = |p: &Path| {
+            let p = p.to_path_buf();
+            move |source| CacheError::Io { path: p, source }
+        };
+        let mut shards: Vec<PathBuf> = std::fs::read_dir(&src.root)
+            .map_err(io_err(&src.root))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.is_dir()
+                    && p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.len() == 2 && n.chars().all(|c| c.is_ascii_hexdigit()))
+            })
+            .collect();
+        shards.sort();
+        for dir in shards {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+                .map_err(io_err(&dir))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "jsonl"))
+                .collect();
+            files.sort();
+            for file in files {
+                let hex = file
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or_default()
+                    .to_string();
+                let bytes = std::fs::read(&file).map_err(io_err(&file))?;
+                if hex.len() != 64 || check_entry_hex(&bytes, &hex).is_err() {
+                    stats.corrupt += 1;
+                    continue;
+                }
+                let dest = self.root.join(&hex[..2]).join(format!("{hex}.jsonl"));
+                match std::fs::read(&dest) {
+                    Ok(existing) if check_entry_hex(&existing, &hex).is_ok() => {
+                        if existing == bytes {
+                            stats.present += 1;
+                        } else {
+                            stats.conflicts += 1;
+                        }
+                        continue;
+                    }
+                    _ => {}
+                }
+                write_unique_then_rename(&dest, &bytes)?;
+                stats.copied += 1;
+            }
+        }
+        Ok(stats)
+    }
+
     /// Moves a corrupt entry to the quarantine folder under a unique name; `None` if it was
     /// already gone.
     fn quarantine(&self, key: &CacheKey, path: &Path) -> Result<Option<PathBuf>, CacheError> {
@@ -345,6 +417,11 @@ impl Cache {
 
 /// Checks an entry's bytes against `key`; returns the payload.
 fn check_entry<'a>(bytes: &'a [u8], key: &CacheKey) -> Result<&'a [u8], Corruption> {
+    check_entry_hex(bytes, &key.hex())
+}
+
+/// Checks an entry's bytes against the key with hex digits `hex`; returns the payload.
+fn check_entry_hex<'a>(bytes: &'a [u8], hex: &str) -> Result<&'a [u8], Corruption> {
     if bytes.is_empty() {
         return Err(Corruption::Empty);
     }
@@ -360,7 +437,7 @@ fn check_entry<'a>(bytes: &'a [u8], key: &CacheKey) -> Result<&'a [u8], Corrupti
             header.format, header.version
         )));
     }
-    if header.key != key.hex() {
+    if header.key != hex {
         return Err(Corruption::KeyMismatch { found: header.key });
     }
     let rest = &bytes[nl + 1..];

@@ -10,7 +10,7 @@ pub mod cache;
 pub mod export;
 pub mod packing;
 
-pub use cache::{canonical_json, Cache, CacheError, CacheKey, Corruption, Lookup};
+pub use cache::{canonical_json, Cache, CacheError, CacheKey, Corruption, Lookup, MergeStats};
 pub use export::{
     lammps_data, ovito_xyz, write_lammps_data, write_ovito_xyz, ExportWarning, OVITO_COLUMNS,
 };

@@ -1,4 +1,19 @@
-//! Studies built on the engine: the contact-solver stability sweep and speed–accuracy chart.
+//! Studies built on the engine: the figure stages of the paper and the contact-solver charts.
+//!
+//! - [`scale`]: smoke, quick and paper runs; [`catalogue`]: the shapes; [`batch`]: packings
+//!   through the cache, in parallel and in shards; [`survey`]: the Protocol 1 table behind
+//!   Figs. 3, 5 and 6; [`stage`]: the stage registry; [`figures`]: one file per figure;
+//!   [`literature`]: published values; [`report`]: the reproduction report in `paper/`.
+//! - [`contact_stability`], [`contact_speed`]: the contact solver's stability sweep and
+//!   speed–accuracy chart.
 
+pub mod batch;
+pub mod catalogue;
 pub mod contact_speed;
 pub mod contact_stability;
+pub mod figures;
+pub mod literature;
+pub mod report;
+pub mod scale;
+pub mod stage;
+pub mod survey;

@@ -2,6 +2,10 @@
 //! no system font or library is needed, a palette and marker set, and [`save`], which draws one
 //! [`Figure`] to both PNG and SVG, each written to a temporary file and renamed into place.
 
+pub mod marker;
+
+pub use marker::{Glyph, Marker};
+
 use anyhow::{anyhow, Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;

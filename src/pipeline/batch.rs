@@ -1,0 +1,186 @@
+//! The packings a stage needs: Protocol 1 requests answered from the content-addressed cache, the
+//! missing ones computed in parallel (both cores; each packing is bit-identical whatever the
+//! thread count) and stored as each finishes, so an interrupted run resumes and loses no finished
+//! packing.
+//!
+//! A run can be split into shards (`--shard K/N`): shard K computes the requests whose cache key
+//! falls in residue class K − 1 modulo N, so the split does not depend on which stage asks, and
+//! the shards' caches merge into one ([`crate::io::Cache::merge_from`]).
+
+use crate::io::{Cache, CacheKey, Packing};
+use crate::protocol::run::{cache_key, pack, PackRequest};
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::str::FromStr;
+use std::time::Instant;
+
+/// One part of a run split N ways: `index` in 0..count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u64,
+    pub count: u64,
+}
+
+impl Shard {
+    /// Whether this shard computes the packing with this key.
+    pub fn owns(&self, key: &CacheKey) -> bool {
+        let hex = key.hex();
+        let h = u64::from_str_radix(&hex[..15], 16).expect("hex digits");
+        h % self.count == self.index
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    /// Parses `K/N` with 1 ≤ K ≤ N.
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard must be K/N with 1 ≤ K ≤ N, got {s:?}");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let k: u64 = k.trim().parse().map_err(|_| bad())?;
+        let n: u64 = n.trim().parse().map_err(|_| bad())?;
+        if n == 0 || k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard {
+            index: k - 1,
+            count: n,
+        })
+    }
+}
+
+/// What a batch did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BatchReport {
+    pub requested: usize,
+    /// Answered from the cache.
+    pub cached: usize,
+    /// Computed now.
+    pub computed: usize,
+    /// Left to other shards.
+    pub skipped: usize,
+    pub wall_s: f64,
+}
+
+/// Answers `requests` in order: `Some(packing)` for each, or `None` for those another shard
+/// owns. Packings that fail are reported together, after the others have finished and been
+/// cached. `show_progress` draws a progress bar (count, rate, ETA) on stderr.
+pub fn run(
+    label: &str,
+    requests: &[PackRequest],
+    cache: &Cache,
+    shard: Option<Shard>,
+    show_progress: bool,
+) -> Result<(Vec<Option<Packing>>, BatchReport)> {
+    let t0 = Instant::now();
+    let mut report = BatchReport {
+        requested: requests.len(),
+        ..BatchReport::default()
+    };
+    let keys: Vec<CacheKey> = requests
+        .iter()
+        .map(cache_key)
+        .collect::<Result<_, _>>()
+        .context("cache key")?;
+    let mut out: Vec<Option<Packing>> = Vec::with_capacity(requests.len());
+    let mut todo = Vec::new();
+    for (k, key) in keys.iter().enumerate() {
+        let hit = cache.get::<Packing>(key)?;
+        if hit.is_some() {
+            report.cached += 1;
+        } else if shard.is_some_and(|s| !s.owns(key)) {
+            report.skipped += 1;
+        } else {
+            todo.push(k);
+        }
+        out.push(hit);
+    }
+    let bar = if show_progress && !todo.is_empty() {
+        ProgressBar::with_draw_target(Some(todo.len() as u64), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} packings, {per_sec}, ETA {eta} {msg}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    let results: Vec<(usize, Result<Packing>)> = todo
+        .par_iter()
+        .map(|&k| {
+            let r = pack(&requests[k], |_| {})
+                .map_err(anyhow::Error::from)
+                .and_then(|p| {
+                    cache.put(&keys[k], &p)?;
+                    Ok(p)
+                });
+            if let Ok(p) = &r {
+                if let (true, Some(s)) = (show_progress, &p.summary) {
+                    log(
+                        &bar,
+                        format!(
+                            "{label}: p = {} axes {:?} seed {}: φ_J {:.4}, z {:.3}, {} s",
+                            requests[k].shape.p,
+                            requests[k].shape.axes,
+                            requests[k].seed,
+                            s.phi,
+                            s.z,
+                            s.wall_s.round()
+                        ),
+                    );
+                }
+            }
+            bar.inc(1);
+            (k, r)
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut failures = Vec::new();
+    for (k, r) in results {
+        match r {
+            Ok(p) => {
+                out[k] = Some(p);
+                report.computed += 1;
+            }
+            Err(e) => failures.push(format!(
+                "p = {} axes {:?} seed {}: {e:#}",
+                requests[k].shape.p, requests[k].shape.axes, requests[k].seed
+            )),
+        }
+    }
+    report.wall_s = t0.elapsed().as_secs_f64();
+    if !failures.is_empty() {
+        bail!(
+            "{label}: {} of {} packings failed (the others are cached):\n  {}",
+            failures.len(),
+            requests.len(),
+            failures.join("\n  ")
+        );
+    }
+    Ok((out, report))
+}
+
+/// A log line above the progress bar, or on stderr when the bar is not drawn (not a terminal).
+fn log(bar: &ProgressBar, line: String) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_parsing() {
+        assert_eq!("2/3".parse::<Shard>(), Ok(Shard { index: 1, count: 3 }));
+        for bad in ["0/2", "3/2", "1/0", "x", "1/", "/2"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! One file per figure of the paper: its parameters, its compute step (which packings, which
+//! measurements, which table) and its plot step.
+
+pub mod fig03;
+pub mod fig05;
+pub mod fig06;
+pub mod fig12;
+pub mod style;

@@ -1,0 +1,92 @@
+//! What the figures share: the paper's symbol for each shape family (its Fig. 4 legend), error
+//! bars over seeds, and the line saying which scale made a figure.
+
+use crate::pipeline::catalogue::Family;
+use crate::pipeline::survey::ShapeMean;
+use crate::plot::{self, err, Glyph, Marker};
+use anyhow::Result;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+/// Marker radius in pixels.
+pub const R: f64 = 6.0;
+
+/// The paper's symbol for a family (Fig. 4): filled squares, circles and up-triangles for the
+/// oblate, prolate and self-dual ellipsoids, open down-triangles for general ellipsoids, open
+/// diamonds for superballs, asterisks for nearly spherical shapes, and symbols "with lines" for
+/// the p = 0.75, 0.85, 1.5 and 2 superellipsoids.
+pub fn marker(f: Family) -> (Marker, RGBColor) {
+    use Glyph::*;
+    let m = Marker::new;
+    match f {
+        Family::Sphere => (m(Circle, true, false), plot::color(6)),
+        Family::Oblate => (m(Square, true, false), plot::color(0)),
+        Family::Prolate => (m(Circle, true, false), plot::color(1)),
+        Family::SelfDual => (m(TriangleUp, true, false), plot::color(2)),
+        Family::GeneralEllipsoid => (m(TriangleDown, false, false), plot::color(3)),
+        Family::Superball => (m(Diamond, false, false), plot::color(4)),
+        Family::NearSphere => (m(Asterisk, false, false), plot::color(5)),
+        Family::P075 => (m(Square, false, true), plot::color(1)),
+        Family::P085 => (m(Circle, false, true), plot::color(0)),
+        Family::P15 => (m(TriangleUp, false, true), plot::color(2)),
+        Family::P20 => (m(Pentagon, false, true), plot::color(3)),
+    }
+}
+
+/// "scale quick: N = 128, 2 seeds per shape" from the rows behind a figure.
+pub fn scale_note(scale: &str, n: usize, seeds: usize) -> String {
+    format!("scale {scale}: N = {n}, {seeds} seed(s) per shape, Protocol 1")
+}
+
+/// Draws each shape's mean ± standard deviation over seeds (`y` picks φ or z) at `x`, with the
+/// family's symbol; one legend entry per family present.
+pub fn draw_means<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    means: &[ShapeMean],
+    x: impl Fn(&ShapeMean) -> f64,
+    y: impl Fn(&ShapeMean) -> (f64, f64),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for fam in Family::ALL {
+        let pts: Vec<&ShapeMean> = means.iter().filter(|m| m.family == fam).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let (mk, col) = marker(fam);
+        chart
+            .draw_series(pts.iter().filter(|m| m.seeds > 1).map(|m| {
+                let (v, s) = y(m);
+                ErrorBar::new_vertical(x(m), v - s, v, v + s, col.stroke_width(1), 6)
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(pts.iter().map(|m| mk.element((x(m), y(m).0), R, col)))
+            .map_err(err)?
+            .label(fam.label())
+            .legend(move |(px, py)| mk.element((px + 10, py), R, col));
+    }
+    Ok(())
+}
+
+/// A dashed line through `points` (data coordinates).
+pub fn dashed<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    dash: u32,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .draw_series(DashedLineSeries::new(
+            points,
+            dash,
+            dash,
+            color.stroke_width(2),
+        ))
+        .map_err(err)?;
+    Ok(())
+}

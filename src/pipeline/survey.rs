@@ -1,0 +1,206 @@
+//! The Protocol 1 survey behind Figs. 3, 5 and 6: for each catalogue shape and seed, one jammed
+//! packing (through the cache, so stages that ask for the same shapes share packings) and one
+//! table row of what was measured on it.
+
+use super::batch::{self, BatchReport};
+use super::catalogue::{Entry, Family};
+use super::stage::Context;
+use crate::protocol::compress::Protocol1Params;
+use crate::protocol::run::PackRequest;
+use anyhow::{anyhow, Result};
+use serde::{Deserialize, Serialize};
+
+/// Seed of the first initial condition of every Protocol 1 survey; seed k of a shape is
+/// `SEED + k`.
+pub const SEED: u64 = 2019;
+
+/// One jammed packing, measured.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub scale: String,
+    pub family: String,
+    pub p: f64,
+    pub w1: f64,
+    pub w2: f64,
+    pub asphericity: f64,
+    pub beta: f64,
+    pub dof: usize,
+    pub n: usize,
+    pub seed: u64,
+    /// φ_J of the onset packing.
+    pub phi: f64,
+    pub z: f64,
+    pub n_contacts: usize,
+    pub n_rattlers: usize,
+    pub n_contacts_iso: usize,
+    pub u_per_particle: f64,
+    pub pressure: f64,
+    pub confirmed: bool,
+    /// φ and z of the paper's packing at U/N ≈ U_tol = 1e-10.
+    pub phi_u_tol: f64,
+    pub z_u_tol: f64,
+    pub wall_s: f64,
+    pub energy_evaluations: usize,
+}
+
+impl Row {
+    pub fn family(&self) -> Family {
+        Family::from_key(&self.family).unwrap_or(Family::NearSphere)
+    }
+}
+
+/// The requests of a survey: every entry × the scale's seeds, in that order.
+pub fn requests(ctx: &Context, entries: &[Entry]) -> Result<Vec<PackRequest>> {
+    let mut out = Vec::new();
+    for e in entries {
+        let shape = e.shape()?;
+        for k in 0..ctx.scale.seeds() {
+            out.push(PackRequest {
+                shape: shape.spec(),
+                n: ctx.scale.n(),
+                seed: SEED + k,
+                params: Protocol1Params::default(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Runs (or reads from the cache) the survey of `entries`. `None` when this is a shard and some
+/// packings belong to other shards (then no table can be written yet).
+pub fn run(
+    ctx: &Context,
+    label: &str,
+    entries: &[Entry],
+) -> Result<(Option<Vec<Row>>, BatchReport)> {
+    let reqs = requests(ctx, entries)?;
+    let (packings, report) = batch::run(label, &reqs, &ctx.cache, ctx.shard, ctx.progress)?;
+    if packings.iter().any(Option::is_none) {
+        return Ok((None, report));
+    }
+    let seeds = ctx.scale.seeds() as usize;
+    let mut rows = Vec::with_capacity(reqs.len());
+    for (k, packing) in packings.into_iter().enumerate() {
+        let packing = packing.expect("checked above");
+        let e = &entries[k / seeds];
+        let shape = e.shape()?;
+        let s = packing
+            .summary
+            .as_ref()
+            .ok_or_else(|| anyhow!("cached packing without summary"))?;
+        let at = s.extra.get("at_u_tol");
+        let at_f = |key: &str| at.and_then(|a| a[key].as_f64()).unwrap_or(f64::NAN);
+        let num = |key: &str| s.extra.get(key).and_then(|v| v.as_u64()).unwrap_or(0) as usize;
+        rows.push(Row {
+            scale: ctx.scale.to_string(),
+            family: e.family.key().to_string(),
+            p: e.p,
+            w1: e.w1,
+            w2: e.w2,
+            asphericity: shape.asphericity(),
+            beta: shape.beta(),
+            dof: shape.dof(),
+            n: reqs[k].n,
+            seed: reqs[k].seed,
+            phi: s.phi,
+            z: s.z,
+            n_contacts: s.n_contacts,
+            n_rattlers: s.n_rattlers,
+            n_contacts_iso: num("n_contacts_iso"),
+            u_per_particle: s.u_per_particle,
+            pressure: s.pressure,
+            confirmed: s.confirmed,
+            phi_u_tol: at_f("phi"),
+            z_u_tol: at_f("z"),
+            wall_s: s.wall_s,
+            energy_evaluations: s.energy_evaluations,
+        });
+    }
+    Ok((Some(rows), report))
+}
+
+/// Mean and sample standard deviation (0 for one value).
+pub fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let v = if xs.len() > 1 {
+        xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (m, v.sqrt())
+}
+
+/// Per-shape averages over seeds, in table order.
+#[derive(Clone, Debug)]
+pub struct ShapeMean {
+    pub family: Family,
+    pub p: f64,
+    pub w1: f64,
+    pub w2: f64,
+    pub asphericity: f64,
+    pub beta: f64,
+    pub dof: usize,
+    pub seeds: usize,
+    pub phi: (f64, f64),
+    pub z: (f64, f64),
+}
+
+/// Groups rows by shape (consecutive rows of one shape) and averages.
+pub fn by_shape(rows: &[Row]) -> Vec<ShapeMean> {
+    let mut out: Vec<ShapeMean> = Vec::new();
+    let mut k = 0;
+    while k < rows.len() {
+        let r = &rows[k];
+        let group: Vec<&Row> = rows[k..]
+            .iter()
+            .take_while(|x| x.p == r.p && x.w1 == r.w1 && x.w2 == r.w2)
+            .collect();
+        let phis: Vec<f64> = group.iter().map(|x| x.phi).collect();
+        let zs: Vec<f64> = group.iter().map(|x| x.z).collect();
+        out.push(ShapeMean {
+            family: r.family(),
+            p: r.p,
+            w1: r.w1,
+            w2: r.w2,
+            asphericity: r.asphericity,
+            beta: r.beta,
+            dof: r.dof,
+            seeds: group.len(),
+            phi: mean_std(&phis),
+            z: mean_std(&zs),
+        });
+        k += group.len();
+    }
+    out
+}
+
+/// The compute step of a survey stage: runs the survey of `entries` and writes `<name>.csv`
+/// (unless a shard left packings to others).
+pub fn compute_table(
+    ctx: &Context,
+    name: &str,
+    entries: &[Entry],
+) -> Result<super::stage::Computed> {
+    let (rows, report) = run(ctx, name, entries)?;
+    let mut tables = Vec::new();
+    if let Some(rows) = rows {
+        let path = ctx.table(name);
+        crate::io_util::write_csv(&path, &rows)?;
+        tables.push(path);
+    }
+    Ok(super::stage::Computed {
+        tables,
+        batch: Some(report),
+    })
+}
+
+/// Reads a survey table and checks it is not empty.
+pub fn read_table(ctx: &Context, name: &str) -> Result<Vec<Row>> {
+    let path = ctx.table(name);
+    let rows: Vec<Row> = crate::io_util::read_csv(&path)?;
+    if rows.is_empty() {
+        anyhow::bail!("{} has no rows", path.display());
+    }
+    Ok(rows)
+}

@@ -1,0 +1,127 @@
+//! The figure pipeline at smoke scale: every stage computes its table and draws its figure, the
+//! numbers are locked by insta snapshots (rounded so that they are stable across machines, and
+//! exact across reruns since packings are deterministic), shards merged equal one whole run, a
+//! plot step never recomputes, and φ_J agrees with the published values.
+
+use superjam::pipeline::batch::Shard;
+use superjam::pipeline::scale::Scale;
+use superjam::pipeline::stage::{self, Context};
+use superjam::pipeline::survey::{self, Row};
+
+fn ctx(dir: &std::path::Path, scale: Scale) -> Context {
+    Context::new(dir, scale)
+}
+
+/// The survey columns that the snapshots lock, rounded: φ to 1e-4 and z to 1e-3 (far above
+/// rounding differences between machines, far below any change of the protocol).
+fn digest(rows: &[Row]) -> String {
+    let mut s = String::from("family p w1 w2 n seed phi z n_c n_r n_c_iso confirmed\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{} {} {} {} {} {} {:.4} {:.3} {} {} {} {}\n",
+            r.family,
+            r.p,
+            r.w1,
+            r.w2,
+            r.n,
+            r.seed,
+            r.phi,
+            r.z,
+            r.n_contacts,
+            r.n_rattlers,
+            r.n_contacts_iso,
+            r.confirmed
+        ));
+    }
+    s
+}
+
+#[test]
+fn smoke_stages_compute_plot_and_match_snapshots() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = ctx(dir.path(), Scale::Smoke);
+    for s in stage::all() {
+        let done = (s.compute)(&c).unwrap();
+        assert!(!done.tables.is_empty(), "{}", s.name);
+        let figs = (s.plot)(&c).unwrap();
+        for f in &figs {
+            let len = std::fs::metadata(f).unwrap().len();
+            assert!(len > 10_000, "{} is only {len} bytes", f.display());
+        }
+    }
+    for name in ["fig3", "fig5", "fig6"] {
+        let rows = survey::read_table(&c, name).unwrap();
+        assert!(rows
+            .iter()
+            .all(|r| r.scale == "smoke" && r.n == Scale::Smoke.n()));
+        insta::assert_snapshot!(name, digest(&rows));
+    }
+    let lit = std::fs::read_to_string(c.table("fig3_literature")).unwrap();
+    insta::assert_snapshot!("fig3_literature", lit);
+    // Fig. 12: the catalogue and its curves, rounded
+    let cat = std::fs::read_to_string(c.table("fig12")).unwrap();
+    let lines = cat.lines().count() - 1;
+    assert!(lines > 200, "{lines} catalogue shapes");
+    let shapes: Vec<superjam::pipeline::figures::fig12::ShapeRow> =
+        superjam::io_util::read_csv(&c.table("fig12")).unwrap();
+    let digest12: String = shapes
+        .iter()
+        .map(|s| {
+            format!(
+                "{} {} {} {} {:.6} {:.4} {}\n",
+                s.family, s.p, s.w1, s.w2, s.asphericity, s.beta, s.scales
+            )
+        })
+        .collect();
+    insta::assert_snapshot!("fig12", digest12);
+
+    // a plot step reads only the tables: with the cache gone it still draws
+    std::fs::remove_dir_all(c.cache.root()).unwrap();
+    for s in stage::all() {
+        (s.plot)(&c).unwrap();
+    }
+}
+
+/// Two shards run into separate caches and merged give the same table as one whole run, and
+/// the merged cache answers every request (nothing is computed again).
+#[test]
+fn shards_merged_equal_one_whole_run() {
+    let whole = tempfile::tempdir().unwrap();
+    let w = ctx(whole.path(), Scale::Smoke);
+    let fig5 = stage::find("fig5").unwrap();
+    (fig5.compute)(&w).unwrap();
+    // every column but the wall time, which differs between runs of one packing
+    let table = |c: &Context| -> Vec<Row> {
+        let mut rows = survey::read_table(c, "fig5").unwrap();
+        rows.iter_mut().for_each(|r| r.wall_s = 0.0);
+        rows
+    };
+    let whole_table = table(&w);
+
+    let parts = tempfile::tempdir().unwrap();
+    let mut computed = 0;
+    for k in 1..=2 {
+        let mut c = ctx(&parts.path().join(format!("shard{k}")), Scale::Smoke);
+        c.shard = Some(format!("{k}/2").parse::<Shard>().unwrap());
+        let done = (fig5.compute)(&c).unwrap();
+        let b = done.batch.unwrap();
+        computed += b.computed;
+        assert!(b.skipped > 0, "shard {k} computed everything");
+        assert!(done.tables.is_empty(), "a partial shard wrote a table");
+    }
+    assert_eq!(
+        computed,
+        survey::requests(&w, &superjam::pipeline::catalogue::smoke())
+            .unwrap()
+            .len()
+    );
+    let merged = ctx(&parts.path().join("merged"), Scale::Smoke);
+    for k in 1..=2 {
+        let src = superjam::io::Cache::new(parts.path().join(format!("shard{k}/data/cache")));
+        let s = merged.cache.merge_from(&src).unwrap();
+        assert_eq!((s.conflicts, s.corrupt), (0, 0));
+    }
+    let done = (fig5.compute)(&merged).unwrap();
+    assert_eq!(done.batch.unwrap().computed, 0);
+    assert_eq!(table(&merged), whole_table);
+}
