@@ -193,7 +193,7 @@ impl Figure for Fig3 {
             let col = plot::color(0);
             chart
                 .draw_series(pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, s)| {
-                    ErrorBar::new_vertical(x, y - s, y, y + s, col.stroke_width(1), 6)
+                    style::error_bar(x, y - s, y + s, col)
                 }))
                 .map_err(err)?;
             chart
@@ -226,14 +226,7 @@ impl Figure for Fig3 {
                 } else {
                     chart
                         .draw_series(rows.iter().filter(|l| l.phi_err > 0.0).map(|l| {
-                            ErrorBar::new_vertical(
-                                l.x,
-                                l.phi - l.phi_err,
-                                l.phi,
-                                l.phi + l.phi_err,
-                                c.stroke_width(1),
-                                6,
-                            )
+                            style::error_bar(l.x, l.phi - l.phi_err, l.phi + l.phi_err, c)
                         }))
                         .map_err(err)?;
                     chart
@@ -246,7 +239,12 @@ impl Figure for Fig3 {
                         .legend(move |(px, py)| theirs.element((px + 10, py), style::R, c));
                 }
             }
-            plot::legend(&mut chart, SeriesLabelPosition::LowerRight, 14)?;
+            let pos = if panel == "a" {
+                SeriesLabelPosition::UpperRight
+            } else {
+                SeriesLabelPosition::LowerRight
+            };
+            plot::legend(&mut chart, pos, 14)?;
         }
         Ok(())
     }

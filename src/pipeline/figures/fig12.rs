@@ -183,7 +183,8 @@ impl Figure for Fig12 {
                 .map(|c| (c.asphericity, c.beta))
                 .collect();
             pts.sort_by(|a, b| a.1.total_cmp(&b.1));
-            let col = plot::color(6);
+            // black solid, grey dashed, black dotted: told apart in the legend as well
+            let col = if k == 1 { RGBColor(110, 110, 110) } else { plot::color(6) };
             let style = col.stroke_width(2);
             if dash == 0 {
                 chart
@@ -203,7 +204,14 @@ impl Figure for Fig12 {
                 "{name}{}",
                 if k < 2 { "  (A = 1 − eq.)" } else { "" }
             ))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            .legend(move |(x, y)| {
+                let seg: Vec<(i32, i32)> = match k {
+                    0 => vec![(x, y), (x + 24, y)],
+                    1 => vec![(x, y), (x + 9, y)],
+                    _ => vec![(x, y), (x + 3, y)],
+                };
+                PathElement::new(seg, style)
+            });
         }
         for fam in Family::ALL {
             let pts: Vec<&ShapeRow> = self
@@ -224,7 +232,7 @@ impl Figure for Fig12 {
                 .label(fam.label())
                 .legend(move |(x, y)| mk.element((x + 10, y), 5.0, col));
         }
-        plot::legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;
+        plot::legend(&mut chart, SeriesLabelPosition::LowerRight, 13)?;
         Ok(())
     }
 }

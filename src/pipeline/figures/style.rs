@@ -58,7 +58,7 @@ where
         chart
             .draw_series(pts.iter().filter(|m| m.seeds > 1).map(|m| {
                 let (v, s) = y(m);
-                ErrorBar::new_vertical(x(m), v - s, v, v + s, col.stroke_width(1), 6)
+                error_bar(x(m), v - s, v + s, col)
             }))
             .map_err(err)?;
         chart
@@ -68,6 +68,12 @@ where
             .legend(move |(px, py)| mk.element((px + 10, py), R, col));
     }
     Ok(())
+}
+
+/// A vertical error bar from `lo` to `hi` at `x` (a plain line: no centre mark under the
+/// marker drawn over it).
+pub fn error_bar(x: f64, lo: f64, hi: f64, color: RGBColor) -> PathElement<(f64, f64)> {
+    PathElement::new(vec![(x, lo), (x, hi)], color.stroke_width(1))
 }
 
 /// A dashed line through `points` (data coordinates).
