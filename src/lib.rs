@@ -28,8 +28,5 @@ pub mod protocol;
 /// Version of the numerical engine, part of every cache key: the crate version and a
 /// fingerprint of the numerical sources and dependency versions (see `build.rs`), so that any
 /// change that can alter a computed number invalidates cached results.
-pub const ENGINE_VERSION: &str = concat!(
-    env!("CARGO_PKG_VERSION"),
-    "+",
-    env!("SUPERJAM_ENGINE_HASH")
-);
+pub const ENGINE_VERSION: &str =
+    concat!(env!("CARGO_PKG_VERSION"), "+", env!("SUPERJAM_ENGINE_HASH"));

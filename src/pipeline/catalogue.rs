@@ -96,7 +96,8 @@ impl Family {
                 (true, true) => Family::Sphere,
                 (true, false) => Family::Prolate,
                 (false, true) => Family::Oblate,
-                _ if (w1 * w2 - 1.0).abs() < 1e-9 => Family::SelfDual,
+                // β = w1 w2 = 1, to the 3 digits the catalogue gives w2 = 1/w1 with
+                _ if (w1 * w2 - 1.0).abs() < 2e-3 => Family::SelfDual,
                 _ => Family::GeneralEllipsoid,
             };
         }
@@ -293,6 +294,8 @@ mod tests {
     #[test]
     fn classification() {
         assert_eq!(Family::classify(1.0, 0.8, 1.25), Family::SelfDual);
+        assert_eq!(Family::classify(1.0, 0.6, 1.667), Family::SelfDual);
+        assert_eq!(Family::classify(1.0, 0.6, 1.6), Family::GeneralEllipsoid);
         assert_eq!(Family::classify(1.0, 0.6, 2.36), Family::GeneralEllipsoid);
         assert_eq!(Family::classify(2.0, 1.0, 1.0), Family::Superball);
         assert_eq!(Family::classify(0.85, 0.7, 2.0), Family::P085);

@@ -192,9 +192,11 @@ impl Figure for Fig3 {
                 .map_err(err)?;
             let col = plot::color(0);
             chart
-                .draw_series(pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, s)| {
-                    style::error_bar(x, y - s, y + s, col)
-                }))
+                .draw_series(
+                    pts.iter()
+                        .filter(|p| p.2 > 0.0)
+                        .map(|&(x, y, s)| style::error_bar(x, y - s, y + s, col)),
+                )
                 .map_err(err)?;
             chart
                 .draw_series(

@@ -184,7 +184,11 @@ impl Figure for Fig12 {
                 .collect();
             pts.sort_by(|a, b| a.1.total_cmp(&b.1));
             // black solid, grey dashed, black dotted: told apart in the legend as well
-            let col = if k == 1 { RGBColor(110, 110, 110) } else { plot::color(6) };
+            let col = if k == 1 {
+                RGBColor(110, 110, 110)
+            } else {
+                plot::color(6)
+            };
             let style = col.stroke_width(2);
             if dash == 0 {
                 chart

@@ -1,0 +1,134 @@
+//! φ_J and z_J against the published values (`data/reference/literature.csv`), each with a
+//! tolerance for N and seed scatter.
+//!
+//! - Computed here: monodisperse spheres at the paper's N = 400.
+//! - On the committed survey tables (`data/fig3.csv`, `data/fig5.csv`, quick scale: N = 128,
+//!   2 seeds): the spheroid and superball statements of Donev et al. and Jiao et al. and the
+//!   seed paper's claims. The snapshot tests (tests/pipeline.rs) tie these tables to the engine.
+
+use superjam::geometry::Shape;
+use superjam::pipeline::survey::{self, Row};
+use superjam::protocol::compress::Protocol1Params;
+use superjam::protocol::run::{pack, PackRequest};
+
+/// Spheres at N = 400: the literature puts φ_J at 0.634–0.645 depending on the protocol
+/// (Baranau & Tallarek, fast compression, 0.634–0.636; Jiao et al. 0.637; Donev et al. ≈ 0.64),
+/// all at N ≈ 10⁴. At N = 400, ⟨φ_J⟩ sits lower (finite size; we measure 0.633 over 20 seeds)
+/// and one seed scatters by σ ≈ 0.002, so the mean of 4 seeds must lie within 0.64 ± 0.01.
+/// (Isostaticity is tested at N = 64 in tests/protocol.rs; at N = 400 a few per cent of seeds end
+/// one contact short, an open defect reported in the Protocol 1 issue.)
+#[test]
+fn spheres_at_n400_match_random_close_packing() {
+    let spec = Shape::sphere(1.0).unwrap().spec();
+    let phis: Vec<f64> = (1..=4u64)
+        .map(|seed| {
+            let p = pack(
+                &PackRequest {
+                    shape: spec,
+                    n: 400,
+                    seed,
+                    params: Protocol1Params::default(),
+                },
+                |_| {},
+            )
+            .unwrap();
+            let s = p.summary.unwrap();
+            assert!(s.confirmed, "seed {seed}");
+            s.phi
+        })
+        .collect();
+    let mean = phis.iter().sum::<f64>() / phis.len() as f64;
+    assert!((mean - 0.64).abs() <= 0.01, "φ_J = {mean} ({phis:?})");
+}
+
+fn table(name: &str) -> Vec<survey::ShapeMean> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data")
+        .join(format!("{name}.csv"));
+    let rows: Vec<Row> = superjam::io_util::read_csv(&path).unwrap();
+    assert!(
+        rows.iter()
+            .all(|r| r.scale == "quick" || r.scale == "paper"),
+        "{name}.csv is not at quick or paper scale"
+    );
+    survey::by_shape(&rows)
+}
+
+fn get(t: &[survey::ShapeMean], p: f64, w1: f64, w2: f64) -> &survey::ShapeMean {
+    t.iter()
+        .find(|m| m.p == p && m.w1 == w1 && m.w2 == w2)
+        .unwrap_or_else(|| panic!("({p}, {w1}, {w2}) not in the table"))
+}
+
+/// Tolerance for a difference of two 2-seed means at N = 128: seed scatter σ ≈ 0.005 in φ_J
+/// gives σ ≈ 0.005 for the difference; 0.01 is two of those.
+const DPHI: f64 = 0.01;
+
+/// Jiao et al.: φ_MRJ of superballs rises away from p = 1 on both sides (slopes 0.229 for
+/// p → 1⁺, −0.113 for p → 1⁻), and z plateaus near 8.15 for p ≥ 1.4 (hypostatic, 2 d_f = 12).
+#[test]
+fn superballs_follow_jiao_et_al() {
+    let t = table("fig3");
+    let sphere = get(&t, 1.0, 1.0, 1.0).phi.0;
+    for p in [0.75, 0.85, 1.25, 1.5, 2.0, 3.0] {
+        let m = get(&t, p, 1.0, 1.0);
+        // the slope predicts at least +0.017 at p = 0.85 and +0.057 at p = 1.25
+        assert!(
+            m.phi.0 > sphere + DPHI,
+            "p = {p}: {} vs sphere {sphere}",
+            m.phi.0
+        );
+    }
+    for p in [1.5, 2.0, 3.0] {
+        let z = get(&t, p, 1.0, 1.0).z.0;
+        // 8.15 at N ≈ 10³; ±0.6 covers N = 128 and two seeds (σ_z ≈ 0.2 per seed)
+        assert!((z - 8.15).abs() < 0.6, "p = {p}: z = {z}");
+    }
+}
+
+/// Donev et al.: φ_J of spheroids rises linearly from the sphere (a cusp), and z approaches,
+/// just below, the isostatic 10 at large aspect ratio.
+#[test]
+fn spheroids_follow_donev_et_al() {
+    let t = table("fig3");
+    let sphere = get(&t, 1.0, 1.0, 1.0).phi.0;
+    for (w1, w2) in [(1.0, 1.25), (0.8, 1.0)] {
+        let m = get(&t, 1.0, w1, w2);
+        assert!(
+            m.phi.0 > sphere + 2.0 * DPHI,
+            "({w1}, {w2}): {} vs {sphere}",
+            m.phi.0
+        );
+    }
+    for (w1, w2) in [(1.0, 3.0), (0.35, 1.0)] {
+        let z = get(&t, 1.0, w1, w2).z.0;
+        assert!((9.0..=10.0).contains(&z), "({w1}, {w2}): z = {z}");
+    }
+}
+
+/// The seed paper: φ_J peaks at 0.70–0.74 near 𝒜 ≈ 0.05 (here: the largest φ_J among shapes
+/// with 0.02 < 𝒜 < 0.08, with DPHI for N = 128), and no packing exceeds z_iso = 2 d_f.
+#[test]
+fn survey_matches_the_seed_paper() {
+    let t = table("fig5");
+    let peak = t
+        .iter()
+        .filter(|m| m.asphericity > 0.02 && m.asphericity < 0.08)
+        .map(|m| m.phi.0)
+        .fold(0.0, f64::max);
+    assert!(
+        (0.70 - DPHI..=0.74 + DPHI).contains(&peak),
+        "peak φ_J {peak}"
+    );
+    for m in &t {
+        assert!(
+            m.z.0 <= 2.0 * m.dof as f64 + 1e-9,
+            "({}, {}, {}): z = {} > {}",
+            m.p,
+            m.w1,
+            m.w2,
+            m.z.0,
+            2 * m.dof
+        );
+    }
+}
