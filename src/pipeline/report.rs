@@ -123,10 +123,20 @@ fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
         writeln!(w, "- Spheres: ours φ_J = {}; Donev et al. ≈ 0.64 (N = 10⁴, hard-particle compression), Jiao et al. 0.637, Baranau & Tallarek 0.634–0.636 (fast compression, N = 10⁴). A finite-N packing jams lower (O'Hern et al. 2003: ⟨φ_J⟩ approaches φ* from below as N grows), and quasistatic compression sits at the low end of the protocol range.", pm(s.phi, 4))?;
         for (p, lit, side) in [(1.25, 0.229, "p → 1⁺"), (0.85, -0.113, "p → 1⁻")] {
             if let Some(b) = find(&means, p, 1.0, 1.0) {
+                let slope = (b.phi.0 - s.phi.0) / (p - 1.0);
+                let verdict = if slope * lit > 0.0 {
+                    "same sign: φ_J rises away from p = 1 on this side, as Jiao et al. find"
+                } else {
+                    "opposite sign to Jiao et al."
+                };
+                let size = if (slope - lit).abs() <= 0.5 * lit.abs() {
+                    "within 50% of theirs"
+                } else {
+                    "deviation: more than 50% from theirs (a secant over Δp = 0.15–0.25 at N = 128, not the tangent at p = 1)"
+                };
                 writeln!(
                     w,
-                    "- Superball slope {side}: ours (φ_J({p}) − φ_J(1))/(p − 1) = {:.3}; Jiao et al. {lit}. Both sides rise away from p = 1, as Jiao et al. find.",
-                    (b.phi.0 - s.phi.0) / (p - 1.0)
+                    "- Superball slope {side}: ours (φ_J({p}) − φ_J(1))/(p − 1) = {slope:.3}; Jiao et al. {lit}: {verdict}; {size}."
                 )?;
             }
         }
@@ -146,10 +156,25 @@ fn fig5(ctx: &Context, w: &mut String) -> Result<()> {
     writeln!(w, "> Paper: \"The packing fraction at jamming onset φ_J versus the asphericity 𝒜 for packings of the same shapes described in Fig. 4 generated via Protocol 1. The vertical dashed line marks the characteristic 𝒜_c ∼ 0.05 of the peak in the φ_J(𝒜).\" Text: φ_J starts near 0.64 for spheres, peaks at 0.70–0.74 near 𝒜 ≈ 0.05, and falls below φ_J(0) for 𝒜 > 0.1.\n")?;
     writeln!(w, "{}\n", scale_line(&rows))?;
     let sphere = find(&means, 1.0, 1.0, 1.0).map(|s| s.phi.0);
-    if let Some(peak) = means.iter().max_by(|a, b| a.phi.0.total_cmp(&b.phi.0)) {
+    let top = means.iter().max_by(|a, b| a.phi.0.total_cmp(&b.phi.0));
+    if let Some(t) = top.filter(|t| t.phi.0 > 0.76) {
         writeln!(
             w,
-            "- Peak: φ_J = {} at 𝒜 = {:.3} ({} {}); paper 0.70–0.74 near 𝒜 ≈ 0.05.",
+            "- Deviation: the largest φ_J, {} for {} {} at 𝒜 = {:.3}, is far above the paper's peak of 0.70–0.74 and scatters between seeds: cube-like shapes can order during compression at this small N (C4 of these packings: `superjam analyze`).",
+            pm(t.phi, 4),
+            t.family.label(),
+            super::catalogue::Entry::new(t.p, t.w1, t.w2).name(),
+            t.asphericity
+        )?;
+    }
+    if let Some(peak) = means
+        .iter()
+        .filter(|m| m.phi.0 <= 0.76)
+        .max_by(|a, b| a.phi.0.total_cmp(&b.phi.0))
+    {
+        writeln!(
+            w,
+            "- Peak (excluding φ_J > 0.76): φ_J = {} at 𝒜 = {:.3} ({} {}); paper 0.70–0.74 near 𝒜 ≈ 0.05.",
             pm(peak.phi, 4),
             peak.asphericity,
             peak.family.label(),
@@ -266,22 +291,43 @@ fn fig12(ctx: &Context, w: &mut String) -> Result<()> {
     writeln!(w, "![Fig. 12](../figures/fig12.png)\n")?;
     writeln!(w, "> Paper: \"The reduced aspect ratio β versus the asphericity 𝒜 for all of the particle shapes studied. The solid and dashed curves correspond to eqn (9) and (10) for oblate and prolate ellipsoids, respectively. The dashed-dotted curve corresponds to superellipsoids with p = 2.\"\n")?;
     let a_max = shapes.iter().map(|s| s.asphericity).fold(0.0, f64::max);
-    let beyond = shapes
+    let f12 = super::figures::fig12::oblate_asphericity;
+    let p12 = super::figures::fig12::prolate_asphericity;
+    let beyond: Vec<String> = shapes
         .iter()
         .filter(|s| {
-            (s.beta < 1.0
-                && s.asphericity < super::figures::fig12::oblate_asphericity(s.beta) - 1e-9)
-                || (s.beta > 1.0
-                    && s.asphericity < super::figures::fig12::prolate_asphericity(s.beta) - 1e-9)
+            (s.beta < 1.0 && s.asphericity < f12(s.beta) - 1e-9)
+                || (s.beta > 1.0 && s.asphericity < p12(s.beta) - 1e-9)
         })
-        .count();
+        .map(|s| {
+            let bound = if s.beta < 1.0 {
+                f12(s.beta)
+            } else {
+                p12(s.beta)
+            };
+            format!(
+                "({}, {}, {}) by Δ𝒜 = {:.4}",
+                s.p,
+                s.w1,
+                s.w2,
+                bound - s.asphericity
+            )
+        })
+        .collect();
     writeln!(
         w,
         "- {} catalogue shapes (paper: more than 200), 𝒜 from 0 to {a_max:.3}.",
         shapes.len()
     )?;
-    writeln!(w, "- Shapes outside the spheroid bounds (𝒜 below the spheroid of equal β): {beyond}. Spheroids minimise 𝒜 at fixed β, so every shape lies on or to the right of the two curves, as the paper's figure shows.")?;
-    writeln!(w, "- Deviation (physics.md): the paper's eqs. (9) and (10) evaluate to the sphericity 1 − 𝒜; the curves drawn are 𝒜 = 1 − eq.(9) and 1 − eq.(10), which agree with the numerical 𝒜 of spheroids (tests/pipeline.rs).\n")?;
+    writeln!(
+        w,
+        "- The spheroid curves bound the catalogue roughly, as the paper says: {} of {} shapes lie on the far side of the curve of equal β{}{}.",
+        beyond.len(),
+        shapes.len(),
+        if beyond.is_empty() { "" } else { ": " },
+        beyond.join(", ")
+    )?;
+    writeln!(w, "- Deviation (physics.md): the paper's eqs. (9) and (10) evaluate to the sphericity 1 − 𝒜; the curves drawn are 𝒜 = 1 − eq.(9) and 1 − eq.(10), which agree with the numerical 𝒜 of spheroids to 1e-9 (unit test in `src/pipeline/figures/fig12.rs`).\n")?;
     Ok(())
 }
 
