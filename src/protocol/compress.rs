@@ -6,8 +6,7 @@
 //! ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩ < Δ with U/N > U_tol (jammed). Compression continues by Δφ while the
 //! packing is unjammed; once it jams, φ is bisected (the step halves at every change of direction,
 //! decompressing jammed and compressing unjammed states) until the first jammed packing with
-//! U_tol < U/N < 2 U_tol; once two jammed states are known, a secant step in √U (U ∝ (φ − φ_c)²
-//! near onset) replaces the halving where it falls inside the bracket ([`Bracket`]). Far from jamming the step is larger (`fast_delta_phi`) until the first
+//! U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
@@ -240,43 +239,37 @@ pub fn jam(
     }
     let start_evals = system.counters.evaluations;
     let mut phi = system.phi();
+    let mut step = params.fast_delta_phi;
     let mut fast = params.fast_delta_phi > params.delta_phi;
+    let mut direction = 1.0;
     let mut last_unjammed = system.clone();
     // the energy target: U_tol first, then onset_u_tol
     let mut target = *params;
     let mut at_u_tol = None;
-    let mut bracket = Bracket::default();
     for k in 0..params.max_steps {
         let r = relax(&mut system, &target)?;
         progress(&Progress {
             step: k,
             phi,
             u_per_particle: r.u_per_particle,
-            delta_phi: bracket.width().unwrap_or(if fast {
-                params.fast_delta_phi
-            } else {
-                params.delta_phi
-            }),
+            delta_phi: step,
             jammed: r.jammed,
             evaluations: r.evaluations,
         });
-        if fast {
-            if r.jammed {
-                // overshot during the fast phase: back to the last unjammed packing, fine steps
-                system = last_unjammed.clone();
-                bracket.record(system.phi(), false, 0.0);
-                phi = system.phi() + params.delta_phi;
-                fast = false;
-            } else {
-                last_unjammed = system.clone();
-                phi += params.fast_delta_phi;
-            }
+        if r.jammed && fast {
+            // overshot during the fast phase: back to the last unjammed packing, fine steps
+            system = last_unjammed.clone();
+            phi = system.phi();
+            fast = false;
+            step = params.delta_phi;
+            direction = 1.0;
+            phi += step;
             set_phi(&mut system, phi);
             continue;
         }
         if r.jammed && r.u_per_particle < 2.0 * target.u_tol {
             if target.u_tol > params.onset_u_tol {
-                // the paper's packing: record it, then go on towards onset
+                // the paper's packing: record it, then bisect on towards onset
                 let contacts = system.last_contacts();
                 let net = network(system.n(), system.shape.dof(), &contacts);
                 at_u_tol = Some(AtUTol {
@@ -288,135 +281,26 @@ pub fn jam(
                     z: net.z,
                 });
                 target.u_tol = params.onset_u_tol;
-                // unjammed states of the old target may be jammed for the new one
-                bracket.forget_lower();
             } else {
                 return finish(system, params, at_u_tol, k + 1, start_evals);
             }
         }
-        bracket.record(phi, r.jammed, r.u_per_particle);
         if !r.jammed {
             last_unjammed = system.clone();
         }
-        phi = match bracket.next(phi, target.u_tol, params.delta_phi) {
-            Some(next) => next,
-            None => return finish(system, params, at_u_tol, k + 1, start_evals),
-        };
+        let new_direction = if r.jammed { -1.0 } else { 1.0 };
+        if new_direction != direction {
+            // bracketed: bisect
+            step *= 0.5;
+            direction = new_direction;
+        }
+        if step < 1e-12 * phi {
+            return finish(system, params, at_u_tol, k + 1, start_evals);
+        }
+        phi += direction * step;
         set_phi(&mut system, phi);
     }
     Err(ProtocolError::TooManySteps(params.max_steps))
-}
-
-/// Largest factor by which one secant step lowers √U of the jammed state it starts from.
-const MAX_DROP: f64 = 10.0;
-
-/// The search for jamming onset once it is bracketed: the largest φ found unjammed, the
-/// smallest found jammed, and the energies of the jammed states. Near onset U/N ≈ C (φ − φ_c)²,
-/// so √U is linear in φ: the secant through the last two jammed states predicts the φ where
-/// U/N is in the middle of the target band [U_tol, 2 U_tol]. A prediction outside the bracket,
-/// or a second miss in a row, falls back to bisection, so the bracket always shrinks.
-#[derive(Clone, Debug, Default)]
-struct Bracket {
-    lo: Option<f64>,
-    hi: Option<f64>,
-    /// (φ, U/N) of jammed states, in the order found.
-    jammed: Vec<(f64, f64)>,
-    /// Consecutive predicted steps that did not land in the target band.
-    misses: usize,
-    /// Width of the bracket when its lower end was forgotten.
-    last_width: f64,
-}
-
-impl Bracket {
-    fn width(&self) -> Option<f64> {
-        Some(self.hi? - self.lo?)
-    }
-
-    fn record(&mut self, phi: f64, jammed: bool, u: f64) {
-        if jammed {
-            self.jammed.push((phi, u));
-            self.hi = Some(self.hi.map_or(phi, |h| h.min(phi)));
-            // a jammed state at or below the unjammed end: another minimum, drop that end
-            if self.lo.is_some_and(|l| phi <= l) {
-                self.lo = None;
-            }
-        } else {
-            self.lo = Some(self.lo.map_or(phi, |l| l.max(phi)));
-            if self.hi.is_some_and(|h| phi >= h) {
-                self.hi = None;
-            }
-        }
-        self.misses += 1;
-    }
-
-    fn forget_lower(&mut self) {
-        self.last_width = self.width().unwrap_or(0.0);
-        self.lo = None;
-        self.misses = 0;
-    }
-
-    /// The secant prediction of φ with U/N in the middle of [target, 2 target] (in √U).
-    fn predict(&self, target: f64) -> Option<f64> {
-        let [.., (p1, u1), (p2, u2)] = self.jammed[..] else {
-            return None;
-        };
-        let (s1, s2) = (u1.sqrt(), u2.sqrt());
-        let slope = (s1 - s2) / (p1 - p2);
-        if !(slope.is_finite() && slope > 0.0) {
-            return None;
-        }
-        let phi_c = p2 - s2 / slope;
-        // aim at the band, but lower √U by at most MAX_DROP per step: a state decompressed far
-        // from its minimum, or one just below onset, takes the minimiser very long
-        let s_target = (0.5 * (1.0 + 2f64.sqrt()) * target.sqrt()).max(s2 / MAX_DROP);
-        Some(phi_c + s_target / slope)
-    }
-
-    /// The next φ to try, or `None` once the bracket is below rounding (1e-12 relative).
-    /// `phi` is the packing fraction just recorded.
-    fn next(&mut self, phi: f64, target: f64, delta_phi: f64) -> Option<f64> {
-        let Some(hi) = self.hi else {
-            // nothing jammed (or the jammed end dropped): compress on
-            self.misses = 0;
-            return Some(phi + delta_phi);
-        };
-        let pred = if self.misses < 2 {
-            self.predict(target)
-        } else {
-            None
-        };
-        match self.lo {
-            Some(lo) => {
-                if hi - lo < 1e-12 * hi {
-                    return None;
-                }
-                let margin = 0.01 * (hi - lo);
-                match pred {
-                    Some(p) if p > lo + margin && p < hi - margin => Some(p),
-                    _ => {
-                        self.misses = 0;
-                        Some(0.5 * (lo + hi))
-                    }
-                }
-            }
-            None => {
-                // the lower end is unknown: the prediction if it decompresses, else one
-                // bracket width down
-                let width = if self.last_width > 0.0 {
-                    self.last_width
-                } else {
-                    delta_phi
-                };
-                match pred {
-                    Some(p) if p < hi && p > hi - 100.0 * width => Some(p),
-                    _ => {
-                        self.misses = 0;
-                        Some(hi - width)
-                    }
-                }
-            }
-        }
-    }
 }
 
 /// Measures the jammed packing and confirms it with the second minimiser.
