@@ -1,10 +1,22 @@
 //! Derives the engine fingerprint that every cache key contains (`superjam::ENGINE_VERSION`):
 //! a blake3 hash of the numerical sources (geometry, contact, energy, minimize, protocol) with
-//! comments and whitespace removed, and of Cargo.lock (dependency versions). A change that can
-//! alter any computed number changes the fingerprint and so invalidates cached packings; an edit
-//! of comments or formatting does not.
+//! comments and whitespace removed, and of the Cargo.lock entries of the crates whose versions
+//! decide the numbers (linear algebra and the seeded random numbers). A change that can alter
+//! any computed number changes the fingerprint and so invalidates cached packings; an edit of
+//! comments or formatting, or a dependency used only by plots, the CLI or the analysis, does not.
 
 use std::path::{Path, PathBuf};
+
+/// Crates whose versions decide the engine's numbers.
+const ENGINE_CRATES: [&str; 7] = [
+    "nalgebra",
+    "simba",
+    "num-traits",
+    "num-complex",
+    "rand",
+    "rand_core",
+    "rand_chacha",
+];
 
 const ENGINE_DIRS: [&str; 5] = [
     "src/geometry",
@@ -52,8 +64,17 @@ fn main() {
         h.update(code_only(&text).as_bytes());
         h.update(&[0]);
     }
-    if let Ok(lock) = std::fs::read("Cargo.lock") {
-        h.update(&lock);
+    if let Ok(lock) = std::fs::read_to_string("Cargo.lock") {
+        for block in lock.split("[[package]]") {
+            let name = block
+                .lines()
+                .find_map(|l| l.trim().strip_prefix("name = "))
+                .map(|n| n.trim_matches('"'));
+            if name.is_some_and(|n| ENGINE_CRATES.contains(&n)) {
+                h.update(block.trim().as_bytes());
+                h.update(&[0]);
+            }
+        }
     }
     println!("cargo:rerun-if-changed=Cargo.lock");
     let hex = h.finalize().to_hex();
