@@ -6,6 +6,8 @@
 //! - [`contact`]: a posed pair — the contact scale factor η, tangency point and normal, with a
 //!   certificate of convergence.
 //! - [`energy`]: the pair energy U = (1 − η²)²/2 with its exact force and torque.
+//! - [`analysis`]: after `protocol` — the dynamical matrix, quartic modes (two counts), order
+//!   parameters and contact curvature of a packing.
 //! - [`pipeline`]: studies built on the engine (the contact-solver stability and speed charts).
 //! - [`plot`]: the shared plotting style (bundled font, PNG and SVG).
 //! - [`cli`]: the `superjam` command line.
@@ -14,6 +16,7 @@
 //! Conventions follow `physics.md`: n points from j toward i, r_ij = r_i − r_j, quaternions are
 //! Hamilton, active body → lab, stored as `quat_wxyz`.
 
+pub mod analysis;
 pub mod cli;
 pub mod contact;
 pub mod energy;

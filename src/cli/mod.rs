@@ -9,6 +9,7 @@
 //! failed), 2 for a usage error reported by clap. Errors are printed to stderr as one line,
 //! `error: outer: inner: …` (the `anyhow` chain), never as a panic.
 
+mod analyze_cmd;
 mod contact_cmd;
 mod pack_cmd;
 mod shape_cmd;
@@ -43,6 +44,9 @@ pub enum Command {
     ContactSpeed(speed_cmd::SpeedArgs),
     /// Jammed packings by Protocol 1 (compression to jamming onset), through the cache.
     Pack(pack_cmd::PackArgs),
+    /// Analysis of a packing: network, order, contact curvature; with --modes the dynamical
+    /// matrix, its spectrum and the quartic-mode counts.
+    Analyze(analyze_cmd::AnalyzeArgs),
 }
 
 impl Command {
@@ -55,6 +59,7 @@ impl Command {
             Command::ContactStability(args) => stability_cmd::run(args),
             Command::ContactSpeed(args) => speed_cmd::run(args),
             Command::Pack(args) => pack_cmd::run(args),
+            Command::Analyze(args) => analyze_cmd::run(args),
         }
     }
 }
