@@ -37,13 +37,21 @@ pub enum AnalysisError {
     #[error("numerical failure: {0}")]
     Numerical(String),
     #[error(
-        "the dense {dim} × {dim} dynamical matrix needs about {need_gib:.2} GiB with its \
-         eigenvectors and workspace, more than the {limit_gib:.2} GiB available; analyse a \
-         smaller packing, or run without --modes"
+        "the dense {dim} × {dim} dynamical matrix needs about {} with its eigenvectors and \
+         workspace, more than the {} available; analyse a smaller packing, or run without \
+         --modes",
+        fmt_bytes(*need),
+        fmt_bytes(*limit)
     )]
-    TooLarge {
-        dim: usize,
-        need_gib: f64,
-        limit_gib: f64,
-    },
+    TooLarge { dim: usize, need: u64, limit: u64 },
+}
+
+/// Bytes as GiB (two decimals), or MiB below 0.1 GiB.
+pub fn fmt_bytes(b: u64) -> String {
+    let gib = b as f64 / (1u64 << 30) as f64;
+    if gib >= 0.1 {
+        format!("{gib:.2} GiB")
+    } else {
+        format!("{:.1} MiB", b as f64 / (1u64 << 20) as f64)
+    }
 }

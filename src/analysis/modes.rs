@@ -98,13 +98,21 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
 /// term wins past δ* ~ √λ.
 ///
 /// **Rule:** a mode is quartic when both
-/// 1. the largest local slope s(δ) exceeds `slope_threshold` (3: closer to 4 than to 2), s the
-///    least-squares slope of ln ΔU_network against ln δ over one decade [δ, 10δ] (sliding, so the
-///    δ⁴ regime is found wherever δ* falls: it scales with the pressure and with λ), and
-/// 2. the energy exceeds its harmonic part by `excess_threshold` (30) somewhere on the grid:
-///    max_δ ΔU_network / (½λδ²) > 30, i.e. the δ⁴ term dominates rather than merely bends the
-///    curve (a low quadratic mode reaches slopes near 3 in the last decade, where contacts open
-///    and second-order terms grow, but stays within a factor ~3 of ½λδ²).
+/// 1. the largest local slope s(δ) exceeds `slope_threshold` (2.5: clearly steeper than δ²), s
+///    the least-squares slope of ln ΔU_network against ln δ over one decade [δ, 10δ] (sliding,
+///    so the δ⁴ regime is found wherever δ* falls: it scales with the pressure and with λ), and
+/// 2. the energy exceeds its harmonic part by `excess_threshold` (10) somewhere on the grid:
+///    max_δ ΔU_network / (½λδ²) > 10, i.e. the δ⁴ term dominates rather than merely bends the
+///    curve.
+///
+/// Measured margins (fixtures at N = 32 and packings at N = 400): quadratic modes reach slopes
+/// up to 2.9 and excesses up to 5.7 (low modes of a small spheroid packing at the largest
+/// amplitudes, where second-order geometry grows); quartic modes reach slopes ≥ 2.9 and
+/// excesses ≥ 15 (the weakest: near-spherical superballs p = 1.02, whose δ⁴ coefficient is
+/// small), most of them 100 or more. With the largest amplitude doubled (0.1 per particle) two
+/// quadratic modes of that spheroid packing exceed 18: the range is part of the rule. At one pressure that margin is thin by nature: a quartic
+/// mode is one whose λ and δ* vanish with the pressure, and a soft quadratic mode differs from
+/// a weak quartic one only in that scaling. Count (b) has no such ambiguity.
 ///
 /// Points with ΔU below `resolution` × U₀ are skipped (the solver's noise, ~1e-12 relative,
 /// would make slopes and ratios there meaningless). Modes are probed in ascending λ (quartic modes are
@@ -117,49 +125,62 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
 /// [0.1, 1], network-energy slopes 1.4–1.8).
 ///
 /// The grid is in units of the rms displacement per particle, δ/√N′, so that one setting suits
-/// every N: the defaults span 1e-9 to 0.05 per particle (δ = 2e-8 to 1 at N′ = 400).
+/// every N: the defaults span 1e-8 to 0.05 per particle (δ = 2e-7 to 1 at N′ = 400).
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct PerturbationSettings {
-    /// Smallest rms displacement per particle, δ/√N′ (length units). Default 1e-9.
+    /// Smallest rms displacement per particle, δ/√N′ (length units). Default 1e-8.
     pub per_particle_min: f64,
     /// Largest rms displacement per particle. Default 0.05.
     pub per_particle_max: f64,
-    /// Grid points per decade. Default 4.
+    /// Grid points per decade. Default 3.
     pub per_decade: usize,
-    /// Largest windowed slope above which a mode is quartic. Default 3.
+    /// Largest windowed slope above which a mode is quartic. Default 2.5.
     pub slope_threshold: f64,
-    /// Smallest ratio max ΔU/(½λδ²) of a quartic mode. Default 30.
+    /// Smallest ratio max ΔU/(½λδ²) of a quartic mode. Default 10.
     pub excess_threshold: f64,
     /// Smallest ΔU, relative to U₀, used for slopes. Default 1e-6.
     pub resolution: f64,
+    /// Total-energy curves (the whole system re-solved, new contacts included) for every this
+    /// many probed modes; the classification uses the network energy only. Default 10.
+    pub total_every: usize,
     /// Stop after this many consecutive quadratic modes. Default 20.
     pub stop_after: usize,
     /// Probe at most this many modes (0: no limit). Default 0.
     pub max_modes: usize,
+    /// Skip this many of the lowest non-trivial modes (for inspecting a range; the count is
+    /// then partial). Default 0.
+    pub start: usize,
+    /// Smallest rms displacement per particle of the classified part of each curve (the full
+    /// grid from `per_particle_min` is evaluated only for the modes with total-energy curves).
+    /// Default 1e-5: below it ΔU is far under the resolution for every mode measured.
+    pub classify_min: f64,
 }
 
 impl Default for PerturbationSettings {
     fn default() -> Self {
         PerturbationSettings {
-            per_particle_min: 1e-9,
+            per_particle_min: 1e-8,
             per_particle_max: 0.05,
-            per_decade: 4,
-            slope_threshold: 3.0,
-            excess_threshold: 30.0,
+            per_decade: 3,
+            slope_threshold: 2.5,
+            excess_threshold: 10.0,
             resolution: 1e-6,
+            total_every: 10,
             stop_after: 20,
             max_modes: 0,
+            start: 0,
+            classify_min: 1e-5,
         }
     }
 }
 
 impl PerturbationSettings {
     /// The δ grid for N′ particles, ascending: exactly `per_decade` points per decade from the
-    /// smallest amplitude to the first point at or above the largest.
+    /// smallest amplitude to the last point at or below the largest.
     pub fn grid(&self, n_prime: usize) -> Vec<f64> {
         let s = (n_prime.max(1) as f64).sqrt();
         let decades = (self.per_particle_max / self.per_particle_min).log10();
-        let steps = (decades * self.per_decade as f64 - 1e-9).ceil() as usize;
+        let steps = (decades * self.per_decade as f64 + 1e-9).floor() as usize;
         (0..=steps)
             .map(|k| self.per_particle_min * s * 10f64.powf(k as f64 / self.per_decade as f64))
             .collect()
@@ -189,12 +210,15 @@ pub struct DeltaUCurve {
     pub lambda: f64,
     pub translational: f64,
     pub deltas: Vec<f64>,
-    /// Even part [U(+δ) + U(−δ)]/2 − U₀.
+    /// Even part [U(+δ) + U(−δ)]/2 − U₀ of the total energy (NaN for modes where it was not
+    /// computed, see `total_every`).
     pub delta_u: Vec<f64>,
     pub delta_u_plus: Vec<f64>,
     pub delta_u_minus: Vec<f64>,
-    /// Contacts at +δ (the network changes once δ exceeds the overlaps and gaps).
+    /// All contacts at +δ (0 where the total energy was not computed).
     pub contacts_plus: Vec<usize>,
+    /// Contacts of the jammed network open at +δ.
+    pub opened_plus: Vec<usize>,
     /// Even part of ΔU over the jammed state's contacts only (no new contacts).
     pub delta_u_network: Vec<f64>,
     /// Largest one-decade log-log slope of `delta_u_network` (the classified one; NaN if no
@@ -232,7 +256,7 @@ pub fn quartic_by_perturbation(
     let mut base = state.sub.clone();
     base.settings = super::dynamical::tight_settings();
     let u0 = base.energy()?;
-    let modes = spec.nontrivial();
+    let modes: Vec<usize> = spec.nontrivial().into_iter().skip(settings.start).collect();
     let limit = if settings.max_modes == 0 {
         modes.len()
     } else {
@@ -245,10 +269,11 @@ pub fn quartic_by_perturbation(
     let batch = rayon::current_num_threads().max(1);
     let mut k = 0;
     while k < limit {
-        let chunk: Vec<usize> = modes[k..(k + batch).min(limit)].to_vec();
+        let chunk: Vec<(usize, usize)> =
+            (k..(k + batch).min(limit)).map(|x| (x, modes[x])).collect();
         let done: Vec<DeltaUCurve> = chunk
             .par_iter()
-            .map(|&m| probe(state, spec, m, &base, u0, &grid, settings))
+            .map(|&(x, m)| probe(state, spec, x, m, &base, u0, &grid, settings))
             .collect::<Result<_, _>>()?;
         for c in done {
             run = if c.quartic { 0 } else { run + 1 };
@@ -266,14 +291,16 @@ pub fn quartic_by_perturbation(
     Ok(PerturbationCount {
         n_quartic: curves.iter().filter(|c| c.quartic).count(),
         probed: curves.len(),
-        complete,
+        complete: complete && settings.start == 0,
         curves,
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn probe(
     state: &State,
     spec: &Spectrum,
+    index: usize,
     mode: usize,
     base: &crate::energy::System,
     u0: f64,
@@ -282,9 +309,18 @@ fn probe(
 ) -> Result<DeltaUCurve, AnalysisError> {
     let e: Vec<f64> = spec.vectors.col(mode).iter().copied().collect();
     let dir = state.basis.to_system(&e);
+    let total = index % settings.total_every.max(1) == 0;
+    let from = settings.classify_min * (state.n_prime() as f64).sqrt() * (1.0 - 1e-9);
+    let grid: Vec<f64> = if total {
+        grid.to_vec()
+    } else {
+        grid.iter().copied().filter(|&d| d >= from).collect()
+    };
+    let grid = &grid[..];
     let mut plus = vec![];
     let mut minus = vec![];
     let mut contacts_plus = vec![];
+    let mut opened_plus = vec![];
     let mut net_plus = vec![];
     let mut net_minus = vec![];
     let un0 = network_energy(state, &dir, 0.0)?.0;
@@ -293,14 +329,20 @@ fn probe(
             (1.0, &mut plus, &mut net_plus),
             (-1.0, &mut minus, &mut net_minus),
         ] {
-            let mut sys = base.clone();
-            sys.retract(&dir.iter().map(|x| s * d * x).collect::<Vec<_>>());
-            out.push(sys.energy()? - u0);
             let (un, open) = network_energy(state, &dir, s * d)?;
             net.push(un - un0);
+            let mut n_total = 0;
+            if total {
+                let mut sys = base.clone();
+                sys.retract(&dir.iter().map(|x| s * d * x).collect::<Vec<_>>());
+                out.push(sys.energy()? - u0);
+                n_total = sys.last_contacts().len();
+            } else {
+                out.push(f64::NAN);
+            }
             if s > 0.0 {
-                contacts_plus.push(sys.last_contacts().len());
-                let _ = open;
+                contacts_plus.push(n_total);
+                opened_plus.push(open);
             }
         }
     }
@@ -338,6 +380,7 @@ fn probe(
         delta_u_plus: plus,
         delta_u_minus: minus,
         contacts_plus,
+        opened_plus,
         delta_u_network: net_even,
         slope,
         slope_at,

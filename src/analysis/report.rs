@@ -146,6 +146,7 @@ pub struct DeltaURow {
     pub delta_u_plus: f64,
     pub delta_u_minus: f64,
     pub contacts_plus: usize,
+    pub opened_plus: usize,
     pub delta_u_network: f64,
     pub slope: f64,
     pub slope_at: f64,
@@ -358,11 +359,7 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
     let limit = opts.memory_limit.or_else(available_memory);
     if let Some(limit) = limit {
         if need > limit {
-            return Err(AnalysisError::TooLarge {
-                dim,
-                need_gib: need as f64 / (1u64 << 30) as f64,
-                limit_gib: limit as f64 / (1u64 << 30) as f64,
-            });
+            return Err(AnalysisError::TooLarge { dim, need, limit });
         }
     }
     // the overlap along n in length units, against the step
@@ -516,6 +513,7 @@ fn delta_u_rows(c: &DeltaUCurve) -> Vec<DeltaURow> {
             delta_u_plus: c.delta_u_plus[k],
             delta_u_minus: c.delta_u_minus[k],
             contacts_plus: c.contacts_plus[k],
+            opened_plus: c.opened_plus[k],
             delta_u_network: c.delta_u_network[k],
             slope: c.slope,
             slope_at: c.slope_at,

@@ -39,6 +39,10 @@ pub struct AnalyzeArgs {
     /// Stop probing modes after this many consecutive quadratic ones.
     #[arg(long, default_value_t = PerturbationSettings::default().stop_after)]
     stop_after: usize,
+    /// Skip this many of the lowest non-trivial modes in the ΔU(δ) probe (inspection only: the
+    /// count is then partial).
+    #[arg(long, default_value_t = 0)]
+    probe_start: usize,
     /// Memory the dense matrices may use, GiB (default: the available memory).
     #[arg(long)]
     memory_limit_gib: Option<f64>,
@@ -97,6 +101,7 @@ pub fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         perturbation: PerturbationSettings {
             per_particle_max: args.per_particle_max,
             stop_after: args.stop_after,
+            start: args.probe_start,
             ..defaults
         },
         memory_limit,

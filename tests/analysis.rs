@@ -1,0 +1,333 @@
+//! The analysis of packings (issue 4): the dynamical matrix against its definition and closed
+//! forms, the contact Jacobian against finite differences, both quartic-mode counts on small
+//! packings (fixtures made by `superjam pack`, N = 32), the onset flag and the memory guard.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use superjam::analysis::dynamical::{
+    contact_jacobian, contact_jacobian_fd, dynamical_matrix, dynamical_matrix_global, pair_block,
+    tight_settings,
+};
+use superjam::analysis::modes::spectrum;
+use superjam::analysis::{analyze, AnalysisError, AnalyzeOptions, State, TangentBasis};
+use superjam::energy::System;
+use superjam::geometry::{PeriodicBox, Shape};
+use superjam::io::Packing;
+
+fn fixture(name: &str) -> Packing {
+    let path = format!(
+        "{}/tests/fixtures/analysis/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    Packing::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+fn modes() -> AnalyzeOptions {
+    AnalyzeOptions {
+        modes: true,
+        ..AnalyzeOptions::default()
+    }
+}
+
+fn frob(m: &faer::Mat<f64>) -> f64 {
+    let mut s = 0.0;
+    for c in 0..m.ncols() {
+        for r in 0..m.nrows() {
+            s += m[(r, c)] * m[(r, c)];
+        }
+    }
+    s.sqrt()
+}
+
+fn diff_frob(a: &faer::Mat<f64>, b: &faer::Mat<f64>) -> f64 {
+    let mut s = 0.0;
+    for c in 0..a.ncols() {
+        for r in 0..a.nrows() {
+            s += (a[(r, c)] - b[(r, c)]).powi(2);
+        }
+    }
+    s.sqrt()
+}
+
+/// Spheres at onset: N_c = 3N′ − 2, no quartic mode by either count, the relation holds; every
+/// mode is translational (T_i = 1), the three global translations are found with λ ≈ 0, and
+/// the eigenpairs rebuild M (residual ≤ 100 ε n ‖M‖).
+#[test]
+fn sphere_packing_is_isostatic_without_quartic_modes() {
+    let p = fixture("sph_n32_s1");
+    let a = analyze(&p, &modes()).unwrap();
+    let r = &a.report;
+    assert_eq!(r.n_contacts, 3 * r.n_prime - 2);
+    assert_eq!(r.n_quartic_perturbation, Some(0));
+    assert_eq!(r.n_quartic_rank, Some(0));
+    assert_eq!(r.relation_holds, Some(true));
+    assert!(r.at_onset, "{:?}", r.notes);
+    let m = r.modes.as_ref().unwrap();
+    assert_eq!(m.n_self_stress, 1);
+    assert_eq!(m.n_negative, 0);
+    for (_, lambda, overlap) in &m.trivial {
+        assert!(lambda.abs() < 1e-10 * m.lambda_max, "{lambda}");
+        assert!(*overlap > 0.999);
+    }
+    assert!(a
+        .eigen
+        .iter()
+        .all(|e| (e.translational - 1.0).abs() < 1e-12));
+    // eigenpairs
+    let state = State::new(&p).unwrap();
+    let dm = dynamical_matrix(&state, 1e-9).unwrap();
+    let spec = spectrum(&dm.m, 3).unwrap();
+    let n = dm.m.nrows();
+    let norm = frob(&dm.m);
+    for i in 0..n {
+        let v = spec.vectors.col(i);
+        let mv = &dm.m * v;
+        let res: f64 = (0..n)
+            .map(|k| (mv[k] - spec.values[i] * v[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            res <= 100.0 * f64::EPSILON * n as f64 * norm,
+            "mode {i}: {res}"
+        );
+    }
+}
+
+/// Spheroid (d_f = 5, spin projected out), self-dual ellipsoid and superball p = 1.5: the two
+/// counts agree with each other and with N_c^iso − N_c.
+#[test]
+fn quartic_counts_agree_on_nonspherical_packings() {
+    for name in ["pro_n32_s2", "sd_n32_s2", "sb15_n32_s1"] {
+        let a = analyze(&fixture(name), &modes()).unwrap();
+        let r = &a.report;
+        let expected = r.n_contacts_iso as i64 - r.n_contacts as i64;
+        assert!(expected > 0, "{name}: hypostatic fixture expected");
+        assert_eq!(r.n_quartic_rank, Some(expected), "{name}");
+        assert_eq!(
+            r.n_quartic_perturbation.map(|x| x as i64),
+            Some(expected),
+            "{name}"
+        );
+        assert_eq!(r.relation_holds, Some(true), "{name}");
+        let m = r.modes.as_ref().unwrap();
+        assert!(m.perturbation_complete, "{name}");
+        assert_eq!(m.dim, r.dof * r.n_prime, "{name}");
+        // a clean cut: the smallest counted singular value is far above the threshold
+        assert!(
+            m.sigma_above.unwrap() > 100.0 * m.rank_threshold,
+            "{name}: {m:?}"
+        );
+        // quartic modes are the lowest
+        let quartic: Vec<usize> = a
+            .eigen
+            .iter()
+            .filter(|e| e.quartic == Some(true))
+            .map(|e| e.index)
+            .collect();
+        assert_eq!(
+            quartic,
+            (3..3 + expected as usize).collect::<Vec<_>>(),
+            "{name}"
+        );
+    }
+}
+
+/// Per-contact central differences give the same matrix as differencing the whole system's
+/// gradient one coordinate at a time (the definition), for a spheroid (projected basis) and a
+/// superball.
+#[test]
+fn pair_assembled_matrix_equals_whole_system_differences() {
+    for name in ["pro_n32_s2", "sb15_n32_s1"] {
+        let state = State::new(&fixture(name)).unwrap();
+        let a = dynamical_matrix(&state, 1e-9).unwrap();
+        let b = dynamical_matrix_global(&state, 1e-9).unwrap();
+        let rel = diff_frob(&a.m, &b.m) / frob(&a.m);
+        // both are central differences at step 1e-9 of gradients known to ~1e-16 relative
+        assert!(rel < 1e-6, "{name}: relative difference {rel}");
+        assert!(a.asymmetry < 1e-6, "{name}: asymmetry {}", a.asymmetry);
+    }
+}
+
+/// The analytic contact Jacobian ∂η/∂ξ matches central differences of η.
+#[test]
+fn jacobian_matches_finite_differences() {
+    for name in ["pro_n32_s2", "sd_n32_s2", "sb15_n32_s1"] {
+        let state = State::new(&fixture(name)).unwrap();
+        let j = contact_jacobian(&state);
+        let f = contact_jacobian_fd(&state, 1e-6).unwrap();
+        let rel = diff_frob(&j, &f) / frob(&j);
+        assert!(rel < 1e-7, "{name}: relative difference {rel}");
+    }
+}
+
+/// Near onset M is its stiffness part Jᵀ U″ J plus a stress term of the order of the overlaps:
+/// the analytic J and the finite-difference M agree to that order.
+#[test]
+fn hessian_is_stiffness_plus_small_stress_term() {
+    let state = State::new(&fixture("sd_n32_s2")).unwrap();
+    let m = dynamical_matrix(&state, 1e-9).unwrap().m;
+    let j = contact_jacobian(&state);
+    let mut ju = j.clone();
+    for (r, c) in state.sub_contacts.iter().enumerate() {
+        let upp = 6.0 * c.eta * c.eta - 2.0; // U″(η) of U = (1 − η²)²/2
+        for col in 0..ju.ncols() {
+            ju[(r, col)] *= upp;
+        }
+    }
+    let k = j.transpose() * &ju;
+    let rel = diff_frob(&m, &k) / frob(&m);
+    let max_overlap = state
+        .sub_contacts
+        .iter()
+        .map(|c| 1.0 - c.eta)
+        .fold(0.0, f64::max);
+    assert!(rel < 10.0 * max_overlap, "{rel} vs overlap {max_overlap}");
+    assert!(rel > 0.0);
+}
+
+/// Two overlapping spheres: the pair block is the closed form K = U_dd r̂r̂ᵀ + (U_d/d)(I − r̂r̂ᵀ)
+/// in [[K, −K], [−K, K]], with U(d) = (1 − d²/4R²)²/2.
+#[test]
+fn sphere_pair_block_matches_closed_form() {
+    let radius = 1.2;
+    let shape = Shape::sphere(radius).unwrap();
+    let r = Vector3::new(1.3, -1.1, 1.05);
+    let mut sys = System::new(
+        shape,
+        PeriodicBox::new(50.0).unwrap(),
+        vec![
+            Vector3::new(10.0, 10.0, 10.0) + r,
+            Vector3::new(10.0, 10.0, 10.0),
+        ],
+        vec![UnitQuaternion::identity(); 2],
+    );
+    let contacts = sys.contacts().unwrap();
+    assert_eq!(contacts.len(), 1);
+    let basis = TangentBasis::new(&shape, &sys.orient);
+    let b = pair_block(&sys, &basis, &contacts[0], 1e-7, &tight_settings()).unwrap();
+    let d = r.norm();
+    let eta = d / (2.0 * radius);
+    let ud = -2.0 * eta * (1.0 - eta * eta) / (2.0 * radius);
+    let udd = (6.0 * eta * eta - 2.0) / (4.0 * radius * radius);
+    let rh = r / d;
+    let k = rh * rh.transpose() * udd + (Matrix3::identity() - rh * rh.transpose()) * (ud / d);
+    for (bi, si) in [(0, 1.0), (3, -1.0)] {
+        for (bj, sj) in [(0, 1.0), (3, -1.0)] {
+            for a in 0..3 {
+                for c in 0..3 {
+                    let want = si * sj * k[(a, c)];
+                    let got = b[(bi + a, bj + c)];
+                    assert!((got - want).abs() < 1e-7, "({a},{c}): {got} vs {want}");
+                }
+            }
+        }
+    }
+}
+
+/// Eigenvalues do not depend on the finite-difference step over 1e-8 … 1e-10.
+#[test]
+fn eigenvalues_do_not_depend_on_the_step() {
+    let p = fixture("sb15_n32_s1");
+    let opts = AnalyzeOptions {
+        step_study: vec![1e-8, 1e-10],
+        ..modes()
+    };
+    let a = analyze(&p, &opts).unwrap();
+    let m = a.report.modes.unwrap();
+    for row in &m.step_study {
+        assert!(
+            row.max_abs_diff < 1e-6 * m.lambda_max,
+            "step {}: {row:?}",
+            row.step
+        );
+        assert!(row.max_rel_diff_stiff < 1e-5, "step {}: {row:?}", row.step);
+    }
+}
+
+/// Rotating a spheroid about its symmetry axis changes nothing (the projected-out spin), about
+/// a perpendicular axis it does.
+#[test]
+fn spheroid_spin_changes_no_energy() {
+    let p = fixture("pro_n32_s2");
+    let state = State::new(&p).unwrap();
+    assert_eq!(state.basis.dof, 5);
+    let mut base = state.sub.clone();
+    base.settings = tight_settings();
+    let u0 = base.energy().unwrap();
+    let rotated = |axis: Vector3<f64>| {
+        let mut sys = base.clone();
+        let mut d = vec![0.0; 6 * sys.n()];
+        for a in 0..3 {
+            d[3 + a] = 0.3 * axis[a] * sys.rot_length;
+        }
+        sys.retract(&d);
+        sys.energy().unwrap()
+    };
+    // semi-axes (1, 1, 1.5): the symmetry axis is body z. U ∝ (1 − η²)² amplifies η's rounding
+    // (~1e-16) by 1/(1 − η) ~ 1e5 relative.
+    let u_spin = rotated(base.orient[0] * Vector3::z());
+    assert!((u_spin - u0).abs() < 1e-9 * u0, "{u0} → {u_spin}");
+    let u_tilt = rotated(base.orient[0] * Vector3::x());
+    assert!((u_tilt - u0).abs() > 1e-3 * u0, "{u0} → {u_tilt}");
+}
+
+/// A compressed packing is analysed but flagged as not at onset.
+#[test]
+fn compressed_packing_is_flagged() {
+    let mut p = fixture("sd_n32_s2");
+    let s = 0.995;
+    p.box_length *= s;
+    for q in &mut p.particles {
+        q.center = q.center.map(|x| x * s);
+    }
+    let a = analyze(&p, &AnalyzeOptions::default()).unwrap();
+    assert!(!a.report.at_onset);
+    assert!(
+        a.report
+            .notes
+            .iter()
+            .any(|n| n.contains("above jamming onset")),
+        "{:?}",
+        a.report.notes
+    );
+}
+
+/// The dense matrices are sized before they are allocated: too little memory is an error that
+/// names the size, not an out-of-memory kill.
+#[test]
+fn too_large_for_memory_is_a_clear_error() {
+    let opts = AnalyzeOptions {
+        memory_limit: Some(1 << 20),
+        ..modes()
+    };
+    match analyze(&fixture("sph_n32_s1"), &opts) {
+        Err(e @ AnalysisError::TooLarge { .. }) => {
+            let msg = e.to_string();
+            assert!(msg.contains("MiB") && msg.contains("96 × 96"), "{msg}");
+        }
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("expected TooLarge"),
+    }
+}
+
+/// Order and curvature on a packing: in range, two curvatures per contact, 1 on spheres.
+#[test]
+fn order_and_curvature_on_packings() {
+    let a = analyze(&fixture("sph_n32_s1"), &AnalyzeOptions::default()).unwrap();
+    assert_eq!(a.report.curvature.count, 2 * a.report.n_contacts);
+    assert!((a.report.curvature.min - 1.0).abs() < 1e-12);
+    assert!((a.report.curvature.max - 1.0).abs() < 1e-12);
+    let a = analyze(&fixture("sb15_n32_s1"), &AnalyzeOptions::default()).unwrap();
+    let r = &a.report;
+    for v in [
+        r.s2,
+        r.c4,
+        r.c4_literal,
+        r.s2_local_mean,
+        r.c4_literal_local_mean,
+    ] {
+        assert!((-0.5..=1.0).contains(&v), "{v}");
+    }
+    // superballs are flatter than spheres where they touch (faces): K_G < 1 somewhere
+    assert!(r.curvature.min < 1.0 && r.curvature.count == 2 * r.n_contacts);
+    assert_eq!(a.local.len(), 32);
+}
