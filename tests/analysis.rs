@@ -331,3 +331,79 @@ fn order_and_curvature_on_packings() {
     assert!(r.curvature.min < 1.0 && r.curvature.count == 2 * r.n_contacts);
     assert_eq!(a.local.len(), 32);
 }
+
+/// `superjam analyze --modes --json`: one JSON object with the fields, tables beside the
+/// packing (here in --out-dir); bad input is an error with exit status 1, not a panic.
+#[test]
+fn cli_analyze_prints_the_report_and_writes_tables() {
+    use std::process::Command;
+    let dir = tempfile::tempdir().unwrap();
+    let packing = format!(
+        "{}/tests/fixtures/analysis/sd_n32_s2.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_superjam"))
+        .args(["analyze", &packing, "--modes", "--json", "--out-dir"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "n_contacts",
+        "n_rattlers",
+        "n_contacts_iso",
+        "n_quartic_perturbation",
+        "n_quartic_rank",
+        "relation_holds",
+        "s2",
+        "c4",
+        "c4_literal",
+        "phi",
+        "z",
+        "at_onset",
+        "curvature",
+    ] {
+        assert!(!v[key].is_null(), "{key} missing in {v}");
+    }
+    assert_eq!(v["relation_holds"], serde_json::Value::Bool(true));
+    for table in ["eigen", "delta_u", "contacts", "local_order", "jacobian_sv"] {
+        let path = dir.path().join(format!("sd_n32_s2.{table}.csv"));
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path:?}: {e}"));
+        assert!(text.lines().count() > 2, "{table}");
+    }
+    let eigen = std::fs::read_to_string(dir.path().join("sd_n32_s2.eigen.csv")).unwrap();
+    assert_eq!(eigen.lines().count(), 1 + 6 * 32);
+
+    for (args, needle) in [
+        (
+            vec!["analyze", "/nonexistent/packing.json"],
+            "cannot read packing file",
+        ),
+        (vec!["analyze", &packing, "--step=-1"], "--step"),
+        (
+            vec![
+                "analyze",
+                &packing,
+                "--modes",
+                "--memory-limit-gib",
+                "0.0001",
+            ],
+            "MiB",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_superjam"))
+            .args(&args)
+            .arg("--no-tables")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("error:") && stderr.contains(needle),
+            "{args:?}: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}

@@ -97,22 +97,24 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
 /// mode (Jê ≠ 0) keeps ΔU ∝ δ², while a quartic mode (Jê = 0) has ΔU = ½λδ² + O(δ⁴) whose δ⁴
 /// term wins past δ* ~ √λ.
 ///
-/// **Rule:** a mode is quartic when both
+/// **Rule:** on the points where at most `max_open_fraction` (½) of the jammed network's
+/// contacts have opened, a mode is quartic when both
 /// 1. the largest local slope s(δ) exceeds `slope_threshold` (2.5: clearly steeper than δ²), s
 ///    the least-squares slope of ln ΔU_network against ln δ over one decade [δ, 10δ] (sliding,
 ///    so the δ⁴ regime is found wherever δ* falls: it scales with the pressure and with λ), and
-/// 2. the energy exceeds its harmonic part by `excess_threshold` (10) somewhere on the grid:
-///    max_δ ΔU_network / (½λδ²) > 10, i.e. the δ⁴ term dominates rather than merely bends the
-///    curve.
+/// 2. the energy exceeds its harmonic part: max_δ ΔU_network / (½λδ²) > `excess_threshold` (3).
 ///
-/// Measured margins (fixtures at N = 32 and packings at N = 400): quadratic modes reach slopes
-/// up to 2.9 and excesses up to 5.7 (low modes of a small spheroid packing at the largest
-/// amplitudes, where second-order geometry grows); quartic modes reach slopes ≥ 2.9 and
-/// excesses ≥ 15 (the weakest: near-spherical superballs p = 1.02, whose δ⁴ coefficient is
-/// small), most of them 100 or more. With the largest amplitude doubled (0.1 per particle) two
-/// quadratic modes of that spheroid packing exceed 18: the range is part of the rule. At one pressure that margin is thin by nature: a quartic
-/// mode is one whose λ and δ* vanish with the pressure, and a soft quadratic mode differs from
-/// a weak quartic one only in that scaling. Count (b) has no such ambiguity.
+/// Why the open fraction: a quadratic mode (Jê ≠ 0) opens contacts at first order, and while it
+/// does its one-sided contacts give way, so ΔU stays at or below ½λδ²; a quartic mode opens them
+/// only at second order and stiffens, ΔU/(½λδ²) ~ (δ/δ*)². Once most of the network is open the
+/// curve no longer describes the jammed packing, and both kinds rise steeply as second-order
+/// geometry takes over (a prolate spheroid packing at N = 400: quadratic modes with more than
+/// half the network open reach excesses of 10 and slopes of 3).
+///
+/// Measured margins with these settings (fixtures at N = 32: spheres, prolate spheroid,
+/// self-dual ellipsoid, superball p = 1.5; N = 400: prolate spheroid, near-spherical superball
+/// p = 1.02 at the quartic/quadratic boundary): quadratic modes have excess ≤ 1.6 and slope
+/// ≤ 2.44, quartic modes excess ≥ 7.6 and slope ≥ 2.84.
 ///
 /// Points with ΔU below `resolution` × U₀ are skipped (the solver's noise, ~1e-12 relative,
 /// would make slopes and ratios there meaningless). Modes are probed in ascending λ (quartic modes are
@@ -136,8 +138,11 @@ pub struct PerturbationSettings {
     pub per_decade: usize,
     /// Largest windowed slope above which a mode is quartic. Default 2.5.
     pub slope_threshold: f64,
-    /// Smallest ratio max ΔU/(½λδ²) of a quartic mode. Default 10.
+    /// Smallest ratio max ΔU/(½λδ²) of a quartic mode. Default 3.
     pub excess_threshold: f64,
+    /// Points where more than this fraction of the jammed network's contacts has opened (at +δ
+    /// or −δ) are not classified. Default 0.5.
+    pub max_open_fraction: f64,
     /// Smallest ΔU, relative to U₀, used for slopes. Default 1e-6.
     pub resolution: f64,
     /// Total-energy curves (the whole system re-solved, new contacts included) for every this
@@ -163,7 +168,8 @@ impl Default for PerturbationSettings {
             per_particle_max: 0.05,
             per_decade: 3,
             slope_threshold: 2.5,
-            excess_threshold: 10.0,
+            excess_threshold: 3.0,
+            max_open_fraction: 0.5,
             resolution: 1e-6,
             total_every: 10,
             stop_after: 20,
@@ -323,6 +329,7 @@ fn probe(
     let mut opened_plus = vec![];
     let mut net_plus = vec![];
     let mut net_minus = vec![];
+    let mut opened_max = vec![];
     let un0 = network_energy(state, &dir, 0.0)?.0;
     for &d in grid {
         for (s, out, net) in [
@@ -343,6 +350,9 @@ fn probe(
             if s > 0.0 {
                 contacts_plus.push(n_total);
                 opened_plus.push(open);
+                opened_max.push(open);
+            } else if let Some(m) = opened_max.last_mut() {
+                *m = (*m).max(open);
             }
         }
     }
@@ -356,12 +366,25 @@ fn probe(
         .zip(&minus)
         .map(|(a, b)| 0.5 * (a + b))
         .collect();
-    let (slope, slope_at) = max_window_slope(grid, &net_even, settings.resolution * un0);
+    // the classified part: points where the network is still mostly closed
+    let n_c = state.sub_contacts.len() as f64;
+    let intact: Vec<f64> = net_even
+        .iter()
+        .zip(&opened_max)
+        .map(|(&u, &o)| {
+            if o as f64 <= settings.max_open_fraction * n_c {
+                u
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    let (slope, slope_at) = max_window_slope(grid, &intact, settings.resolution * un0);
     let (slope_total, _) = max_window_slope(grid, &even, settings.resolution * u0);
     let lambda = spec.values[mode];
     let excess = grid
         .iter()
-        .zip(&net_even)
+        .zip(&intact)
         .filter(|(_, &u)| u > settings.resolution * un0 && u > 0.0)
         .map(|(&d, &u)| {
             if lambda > 0.0 {
