@@ -9,6 +9,7 @@
 //! failed), 2 for a usage error reported by clap. Errors are printed to stderr as one line,
 //! `error: outer: inner: …` (the `anyhow` chain), never as a panic.
 
+mod analyze_cmd;
 mod cache_cmd;
 mod contact_cmd;
 mod fig_cmd;
@@ -52,6 +53,9 @@ pub enum Command {
     Report(fig_cmd::ReportArgs),
     /// Merges packing caches of shards run apart into one.
     CacheMerge(cache_cmd::CacheMergeArgs),
+    /// Analysis of a packing: network, order, contact curvature; with --modes the dynamical
+    /// matrix, its spectrum and the quartic-mode counts.
+    Analyze(analyze_cmd::AnalyzeArgs),
 }
 
 impl Command {
@@ -67,6 +71,7 @@ impl Command {
             Command::Fig(args) => fig_cmd::run(args),
             Command::Report(args) => fig_cmd::report(args),
             Command::CacheMerge(args) => cache_cmd::run(args),
+            Command::Analyze(args) => analyze_cmd::run(args),
         }
     }
 }
