@@ -434,7 +434,7 @@ pub fn max_window_slope(deltas: &[f64], du: &[f64], floor: f64) -> (f64, f64) {
         let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
         let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
         let s = sxy / sxx;
-        if !(s <= best.0) {
+        if best.0.is_nan() || s > best.0 {
             best = (s, deltas[a]);
         }
     }
