@@ -7,7 +7,8 @@
 //!   ŝ_i is the shortest body axis if β < 1, else the longest ([`nematic_axis`]).
 //! - C4 (standard, the hard-polyhedra form): max over the 3N particle axes t̂ of
 //!   (1/14N) Σ_i Σ_k (35 (t̂·û_ik)⁴ − 30 (t̂·û_ik)² + 3); 0 on average for random orientations
-//!   (≈ 0.03 at N = 400 from the maximum), 1 for perfect cubatic order.
+//!   (≈ 0.05 at N = 400 from the maximum; physics.md's 0.03 is not reproduced), 1 for perfect
+//!   cubatic order.
 //! - C4 literal (the paper's text): max over t̂ of (1/N) Σ_i max_k P4(t̂·û_ik), P4 the Legendre
 //!   polynomial of eq. 7; ≈ 0.29 for random orientations at N = 400.
 //!
@@ -151,8 +152,10 @@ mod tests {
         (0..n).map(|_| random_orientation(&mut rng)).collect()
     }
 
-    /// Isotropic baselines at N = 400 (physics.md): S2 ≈ 0.04, C4 ≈ 0.03, literal C4 ≈ 0.29,
-    /// averaged over 5 seeds; each is a finite-N bias of the maximum, so the bands are tight.
+    /// Isotropic baselines at N = 400, averaged over 5 seeds (each is the finite-N bias of a
+    /// maximum): S2 ≈ 0.04 and literal C4 ≈ 0.29 as in physics.md. Standard C4 is ≈ 0.05, not
+    /// the 0.03 physics.md states: an independent numpy evaluation of the same formula gives
+    /// 0.050 ± 0.014 over 20 seeds (literal 0.294, S2 0.038), and this implementation 0.047.
     #[test]
     fn isotropic_baselines_at_n400() {
         let (mut s, mut c, mut l) = (0.0, 0.0, 0.0);
@@ -167,7 +170,7 @@ mod tests {
         }
         let (s, c, l) = (s / seeds as f64, c / seeds as f64, l / seeds as f64);
         assert!((0.025..0.06).contains(&s), "S2 = {s}");
-        assert!((0.015..0.045).contains(&c), "C4 = {c}");
+        assert!((0.03..0.07).contains(&c), "C4 = {c}");
         assert!((0.26..0.32).contains(&l), "literal C4 = {l}");
     }
 
