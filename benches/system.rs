@@ -1,7 +1,9 @@
 //! Criterion benchmarks of the total energy and gradient (`system::energy_grad/<family>/<N>`):
 //! a random state compressed affinely from φ = 0.3 to φ = 0.62 (overlapping, as in a minimiser
 //! near jamming), evaluated repeatedly so that every pair is warm-started, as in a minimisation.
-//! N from 100 to 3200 shows the scaling (it must be linear).
+//! N from 100 to 3200 shows the scaling (it must be linear). `system::energy_grad_jammed`
+//! evaluates a jammed N = 400 packing (the self-dual ellipsoid fixture of the analysis tests,
+//! `tests/fixtures/analysis/sd_n400_s1.json`, Protocol 1 at U/N ≈ 1e-10).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
@@ -33,6 +35,20 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
+    g.finish();
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/analysis/sd_n400_s1.json"
+    );
+    let packing = superjam::io::Packing::read(path).expect("jammed fixture");
+    let mut s = superjam::analysis::system_from_packing(&packing).expect("system");
+    let mut grad = vec![0.0; s.n() * s.coords_per_particle()];
+    s.energy_grad(&mut grad).expect("first evaluation");
+    let mut g = c.benchmark_group("system::energy_grad_jammed");
+    g.throughput(Throughput::Elements(s.n() as u64));
+    g.bench_function("self_dual/400", |b| {
+        b.iter(|| black_box(s.energy_grad(&mut grad).expect("evaluation")))
+    });
     g.finish();
 }
 
