@@ -46,6 +46,17 @@ pub fn min_overlap(contacts: &[PairContact]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// A warm start for re-solving the contact `c` of `sys` near its solved state (j at its
+/// interacting image, centre r_i − r).
+pub(crate) fn warm_start_of(sys: &System, c: &PairContact) -> crate::contact::WarmStart {
+    crate::contact::WarmStart {
+        point_rel_j: c.point - (sys.centers[c.pair.i as usize] - c.r),
+        normal: c.normal,
+        lambda: 0.5,
+        eta: c.eta,
+    }
+}
+
 /// Poses of the two particles of `c` in `sys`, j at its interacting image.
 fn pair_poses(sys: &System, c: &PairContact) -> (Pose, Pose) {
     let (i, j) = (c.pair.i as usize, c.pair.j as usize);
@@ -103,12 +114,7 @@ pub fn pair_block(
     let (k, df) = (basis.k, basis.dof);
     let (i, j) = (c.pair.i as usize, c.pair.j as usize);
     let (pi, pj) = pair_poses(sys, c);
-    let warm = crate::contact::WarmStart {
-        point_rel_j: c.point - pj.center,
-        normal: c.normal,
-        lambda: 0.5,
-        eta: c.eta,
-    };
+    let warm = warm_start_of(sys, c);
     let mut raw = DMatrix::zeros(2 * k, 2 * df);
     for side in 0..2 {
         let p = if side == 0 { i } else { j };
@@ -284,12 +290,7 @@ pub fn contact_jacobian_fd(state: &State, h: f64) -> Result<Mat<f64>, AnalysisEr
     let mut j = Mat::<f64>::zeros(state.sub_contacts.len(), basis.dim());
     for (row, c) in state.sub_contacts.iter().enumerate() {
         let (pi, pj) = pair_poses(sys, c);
-        let warm = crate::contact::WarmStart {
-            point_rel_j: c.point - pj.center,
-            normal: c.normal,
-            lambda: 0.5,
-            eta: c.eta,
-        };
+        let warm = warm_start_of(sys, c);
         for (side, p) in [c.pair.i as usize, c.pair.j as usize]
             .into_iter()
             .enumerate()

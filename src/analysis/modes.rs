@@ -524,7 +524,7 @@ pub fn network_energy(
     dir: &[f64],
     delta: f64,
 ) -> Result<(f64, usize), AnalysisError> {
-    use crate::contact::{contact, WarmStart};
+    use crate::contact::contact;
     use crate::geometry::Pose;
     use nalgebra::{UnitQuaternion, Vector3};
     let sys = &state.sub;
@@ -551,12 +551,7 @@ pub fn network_energy(
             let (i, j) = (c.pair.i as usize, c.pair.j as usize);
             let cj = poses[j].center + c.pair.offset(l);
             let pj = poses[j].with_center(cj);
-            let warm = WarmStart {
-                point_rel_j: c.point - (sys.centers[i] - c.r),
-                normal: c.normal,
-                lambda: 0.5,
-                eta: c.eta,
-            };
+            let warm = super::dynamical::warm_start_of(sys, c);
             let s = contact(
                 &sys.shape,
                 &poses[i],

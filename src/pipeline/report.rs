@@ -12,6 +12,10 @@ use anyhow::Result;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+/// φ_J above which a Protocol 1 packing is reported as an outlier rather than the peak: beyond
+/// the paper's 0.70–0.74 by more than the quick scale's scatter (such packings have ordered).
+const PHI_ORDERED: f64 = 0.76;
+
 /// Writes `<root>/paper/report.md` from the tables under `ctx.data_dir`; returns its path.
 pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
     let mut md = String::new();
@@ -66,11 +70,7 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
 }
 
 fn scale_line(rows: &[Row]) -> String {
-    let seeds = survey::by_shape(rows)
-        .iter()
-        .map(|m| m.seeds)
-        .max()
-        .unwrap_or(0);
+    let seeds = survey::seeds_per_shape(rows);
     format!(
         "*Scale `{}`: N = {}, {} seed(s) per shape, {} packings.*",
         rows[0].scale,
@@ -120,7 +120,20 @@ fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
     }
     writeln!(w)?;
     if let Some(s) = find(&means, 1.0, 1.0, 1.0) {
-        writeln!(w, "- Spheres: ours φ_J = {}; Donev et al. ≈ 0.64 (N = 10⁴, hard-particle compression), Jiao et al. 0.637, Baranau & Tallarek 0.634–0.636 (fast compression, N = 10⁴). A finite-N packing jams lower (O'Hern et al. 2003: ⟨φ_J⟩ approaches φ* from below as N grows), and quasistatic compression sits at the low end of the protocol range.", pm(s.phi, 4))?;
+        // the published sphere values, from the literature table
+        let published: Vec<String> = super::literature::rows()?
+            .into_iter()
+            .filter(|r| {
+                r.shape == "sphere"
+                    && (r.quantity.starts_with("phi") && r.author() != "Yuan")
+                    && r.number().is_some()
+            })
+            .map(|r| match r.note.as_str() {
+                "" => format!("{} {} ({})", r.quantity, r.value, r.source),
+                note => format!("{} {} ({}; {note})", r.quantity, r.value, r.source),
+            })
+            .collect();
+        writeln!(w, "- Spheres: ours φ_J = {}; published: {}. A finite-N packing jams lower (O'Hern et al. 2003: ⟨φ_J⟩ approaches φ* from below as N grows), and quasistatic compression sits at the low end of the protocol range.", pm(s.phi, 4), published.join("; "))?;
         for (p, lit, side) in [(1.25, 0.229, "p → 1⁺"), (0.85, -0.113, "p → 1⁻")] {
             if let Some(b) = find(&means, p, 1.0, 1.0) {
                 let slope = (b.phi.0 - s.phi.0) / (p - 1.0);
@@ -157,7 +170,7 @@ fn fig5(ctx: &Context, w: &mut String) -> Result<()> {
     writeln!(w, "{}\n", scale_line(&rows))?;
     let sphere = find(&means, 1.0, 1.0, 1.0).map(|s| s.phi.0);
     let top = means.iter().max_by(|a, b| a.phi.0.total_cmp(&b.phi.0));
-    if let Some(t) = top.filter(|t| t.phi.0 > 0.76) {
+    if let Some(t) = top.filter(|t| t.phi.0 > PHI_ORDERED) {
         writeln!(
             w,
             "- Deviation: the largest φ_J, {} for {} {} at 𝒜 = {:.3}, is far above the paper's peak of 0.70–0.74 and scatters between seeds: cube-like shapes can order during compression at this small N (C4 of these packings: `superjam analyze`).",
@@ -169,12 +182,12 @@ fn fig5(ctx: &Context, w: &mut String) -> Result<()> {
     }
     if let Some(peak) = means
         .iter()
-        .filter(|m| m.phi.0 <= 0.76)
+        .filter(|m| m.phi.0 <= PHI_ORDERED)
         .max_by(|a, b| a.phi.0.total_cmp(&b.phi.0))
     {
         writeln!(
             w,
-            "- Peak (excluding φ_J > 0.76): φ_J = {} at 𝒜 = {:.3} ({} {}); paper 0.70–0.74 near 𝒜 ≈ 0.05.",
+            "- Peak (excluding φ_J > {PHI_ORDERED}): φ_J = {} at 𝒜 = {:.3} ({} {}); paper 0.70–0.74 near 𝒜 ≈ 0.05.",
             pm(peak.phi, 4),
             peak.asphericity,
             peak.family.label(),

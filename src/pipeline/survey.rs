@@ -146,6 +146,11 @@ pub struct ShapeMean {
     pub z: (f64, f64),
 }
 
+/// The most seeds any shape of the table has.
+pub fn seeds_per_shape(rows: &[Row]) -> usize {
+    by_shape(rows).iter().map(|m| m.seeds).max().unwrap_or(0)
+}
+
 /// Groups rows by shape (consecutive rows of one shape) and averages.
 pub fn by_shape(rows: &[Row]) -> Vec<ShapeMean> {
     let mut out: Vec<ShapeMean> = Vec::new();

@@ -135,11 +135,7 @@ impl Figure for Fig3 {
         DB::ErrorType: 'static,
     {
         let means = survey::by_shape(&self.rows);
-        let seeds = means.iter().map(|m| m.seeds).max().unwrap_or(0);
-        let title = format!(
-            "Fig. 3: validation ({})",
-            style::scale_note(&self.rows[0].scale, self.rows[0].n, seeds)
-        );
+        let title = format!("Fig. 3: validation ({})", style::scale_note(&self.rows));
         let root = root.titled(&title, plot::text(20)).map_err(err)?;
         let panels = root.split_evenly((1, 2));
         let ours = Marker::new(Glyph::Square, false, false);
@@ -181,15 +177,7 @@ impl Figure for Fig3 {
                     (y0 - 0.01)..(y1 + 0.01),
                 )
                 .map_err(err)?;
-            chart
-                .configure_mesh()
-                .x_desc(xlabel)
-                .y_desc("φ_J")
-                .label_style(plot::text(16))
-                .axis_desc_style(plot::text(18))
-                .light_line_style(WHITE)
-                .draw()
-                .map_err(err)?;
+            style::axes(&mut chart, xlabel, "φ_J")?;
             let col = plot::color(0);
             chart
                 .draw_series(

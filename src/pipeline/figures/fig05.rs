@@ -44,7 +44,6 @@ impl Figure for Fig5 {
         DB::ErrorType: 'static,
     {
         let means = survey::by_shape(&self.rows);
-        let seeds = means.iter().map(|m| m.seeds).max().unwrap_or(0);
         let a_max = means.iter().map(|m| m.asphericity).fold(0.1, f64::max);
         let (lo, hi) = means.iter().fold((0.62f64, 0.72f64), |(lo, hi), m| {
             (lo.min(m.phi.0 - m.phi.1), hi.max(m.phi.0 + m.phi.1))
@@ -53,7 +52,7 @@ impl Figure for Fig5 {
             .caption(
                 format!(
                     "Fig. 5: φ_J vs asphericity ({})",
-                    style::scale_note(&self.rows[0].scale, self.rows[0].n, seeds)
+                    style::scale_note(&self.rows)
                 ),
                 plot::text(20),
             )
@@ -62,15 +61,7 @@ impl Figure for Fig5 {
             .y_label_area_size(70)
             .build_cartesian_2d(0.0..a_max * 1.05, (lo - 0.01)..(hi + 0.01))
             .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("asphericity A")
-            .y_desc("φ_J")
-            .label_style(plot::text(16))
-            .axis_desc_style(plot::text(18))
-            .light_line_style(WHITE)
-            .draw()
-            .map_err(err)?;
+        style::axes(&mut chart, "asphericity A", "φ_J")?;
         let y = (lo - 0.01, hi + 0.01);
         style::dashed(&mut chart, vec![(A_C, y.0), (A_C, y.1)], BLACK, 8)?;
         style::draw_means(&mut chart, &means, |m| m.asphericity, |m| m.phi)?;

@@ -46,11 +46,10 @@ impl Figure for Fig6 {
         DB::ErrorType: 'static,
     {
         let means = survey::by_shape(&self.rows);
-        let seeds = means.iter().map(|m| m.seeds).max().unwrap_or(0);
         let a_max = means.iter().map(|m| m.asphericity).fold(0.1, f64::max) * 1.05;
         let title = format!(
             "Fig. 6: z_J vs asphericity ({})",
-            style::scale_note(&self.rows[0].scale, self.rows[0].n, seeds)
+            style::scale_note(&self.rows)
         );
         let root = root.titled(&title, plot::text(20)).map_err(err)?;
         let panels = root.split_evenly((1, 2));
@@ -75,15 +74,7 @@ impl Figure for Fig6 {
                 .y_label_area_size(60)
                 .build_cartesian_2d(0.0..a_max, 5.5..12.8)
                 .map_err(err)?;
-            chart
-                .configure_mesh()
-                .x_desc("asphericity A")
-                .y_desc("z_J")
-                .label_style(plot::text(16))
-                .axis_desc_style(plot::text(18))
-                .light_line_style(WHITE)
-                .draw()
-                .map_err(err)?;
+            style::axes(&mut chart, "asphericity A", "z_J")?;
             style::dashed(&mut chart, vec![(0.0, z_iso), (a_max, z_iso)], BLACK, 8)?;
             style::dashed(&mut chart, vec![(0.05, 5.5), (0.05, 12.8)], BLACK, 3)?;
             style::draw_means(&mut chart, &set, |m| m.asphericity, |m| m.z)?;

@@ -2,7 +2,7 @@
 //! bars over seeds, and the line saying which scale made a figure.
 
 use crate::pipeline::catalogue::Family;
-use crate::pipeline::survey::ShapeMean;
+use crate::pipeline::survey::{self, Row, ShapeMean};
 use crate::plot::{self, err, Glyph, Marker};
 use anyhow::Result;
 use plotters::coord::types::RangedCoordf64;
@@ -33,9 +33,35 @@ pub fn marker(f: Family) -> (Marker, RGBColor) {
     }
 }
 
-/// "scale quick: N = 128, 2 seeds per shape" from the rows behind a figure.
-pub fn scale_note(scale: &str, n: usize, seeds: usize) -> String {
-    format!("scale {scale}: N = {n}, {seeds} seed(s) per shape, Protocol 1")
+/// "scale quick: N = 128, 2 seed(s) per shape, Protocol 1" from the rows behind a figure.
+pub fn scale_note(rows: &[Row]) -> String {
+    format!(
+        "scale {}: N = {}, {} seed(s) per shape, Protocol 1",
+        rows[0].scale,
+        rows[0].n,
+        survey::seeds_per_shape(rows)
+    )
+}
+
+/// The axes of a linear chart in the shared style: tick labels, axis descriptions, no minor
+/// grid.
+pub fn axes<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(plot::text(16))
+        .axis_desc_style(plot::text(18))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(err)
 }
 
 /// Draws each shape's mean ± standard deviation over seeds (`y` picks φ or z) at `x`, with the
