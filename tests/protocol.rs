@@ -19,9 +19,9 @@ fn sphere() -> ShapeSpec {
     Shape::sphere(1.0).unwrap().spec()
 }
 
-/// Sphere packings at onset (U/N ≈ 1e-16, where finite pressure adds no contacts) must be exactly
-/// isostatic with rattlers removed: N_c = 3N′ − 2. The paper's packing at U_tol = 1e-10 is
-/// recorded beside it, a hair above in φ (U ∝ (φ − φ_J)², so Δφ ≲ 1e-4) and never hypostatic.
+/// Sphere packings at onset must be exactly isostatic with rattlers removed: N_c = 3N′ − 2. The
+/// paper's packing at U_tol = 1e-10 is recorded beside it, a hair above in φ (U ∝ (φ − φ_J)², so
+/// Δφ ≲ 1e-4) and never hypostatic.
 #[test]
 fn sphere_packings_are_isostatic_at_onset() {
     for seed in 1..=3 {
@@ -30,23 +30,51 @@ fn sphere_packings_are_isostatic_at_onset() {
         let n_prime = 64 - s.n_rattlers;
         assert_eq!(s.n_contacts, 3 * n_prime - 2, "seed {seed}: {s:?}");
         assert!(s.confirmed, "seed {seed} not confirmed");
-        assert!(
-            s.u_per_particle > 1e-16 && s.u_per_particle < 2e-16,
-            "{}",
-            s.u_per_particle
-        );
+        assert_onset_energy(s);
         assert!(s.phi > 0.58 && s.phi < 0.66, "φ_J = {}", s.phi);
         let at = &s.extra["at_u_tol"];
         let u = at["u_per_particle"].as_f64().unwrap();
         assert!(u > 1e-10 && u < 2e-10, "{u}");
-        let phi = at["phi"].as_f64().unwrap();
-        assert!(phi > s.phi && phi - s.phi < 1e-4, "{phi} vs {}", s.phi);
         let (nc, iso) = (
             at["n_contacts"].as_u64().unwrap(),
             at["n_contacts_iso"].as_u64().unwrap(),
         );
         assert!(nc >= iso, "hypostatic at U_tol: {nc} < {iso}");
     }
+}
+
+/// A sphere onset packing stops at the first certified isostatic state below U_tol (its network
+/// is the onset network), so its U/N lies between 0 and the U_tol packing's, and its φ at or
+/// below that packing's.
+fn assert_onset_energy(s: &superjam::io::packing::Summary) {
+    let at = &s.extra["at_u_tol"];
+    let (u, u_at) = (s.u_per_particle, at["u_per_particle"].as_f64().unwrap());
+    assert!(
+        u > 0.0 && u <= u_at,
+        "U/N = {u:e} against {u_at:e} at U_tol"
+    );
+    let phi_at = at["phi"].as_f64().unwrap();
+    assert!(
+        phi_at >= s.phi && phi_at - s.phi < 1e-4,
+        "{phi_at} vs {}",
+        s.phi
+    );
+}
+
+/// Seed 17 at N = 400 is a known case (before the count certificate it ended with
+/// N_c = N_c^iso − 1, forces balanced to ~1e-7 by rounding, no state of self-stress): the
+/// bisection must meet such stalled hypostatic states, reject them, and still end isostatic.
+#[test]
+fn stalled_hypostatic_sphere_states_are_rejected() {
+    let p = pack(&req(sphere(), 400, 17), |_| {}).unwrap();
+    let s = p.summary.as_ref().unwrap();
+    assert!(
+        s.extra["rejected_hypostatic"].as_u64().unwrap() > 0,
+        "{s:?}"
+    );
+    assert_eq!(s.n_contacts, 3 * (400 - s.n_rattlers) - 2, "{s:?}");
+    assert!(s.confirmed);
+    assert_onset_energy(s);
 }
 
 /// Same packing, bit for bit, with 1 and 2 threads.

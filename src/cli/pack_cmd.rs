@@ -177,8 +177,13 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             };
             let (p, cached) = pack_cached(&cache, &req, |pr| {
                 bar.set_position(pr.step as u64);
+                let contacts = if pr.jammed {
+                    format!("  N_c = {} (iso {})", pr.n_contacts, pr.n_contacts_iso)
+                } else {
+                    String::new()
+                };
                 bar.set_message(format!(
-                    "φ = {:.6}  U/N = {:.2e}  Δφ = {:.1e}",
+                    "φ = {:.6}  U/N = {:.2e}  Δφ = {:.1e}{contacts}",
                     pr.phi, pr.u_per_particle, pr.delta_phi
                 ));
                 bar.tick();
@@ -201,9 +206,13 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                     .summary
                     .as_ref()
                     .expect("packings from pack() carry a summary");
+                let rejected = s.extra.get("rejected_hypostatic").and_then(|v| v.as_u64());
                 eprintln!(
-                    "seed {seed}: φ_J = {:.5}, z = {:.4}, N_c = {}, N_r = {}, U/N = {:.3e}, confirmed = {}, {:.1} s{}",
-                    s.phi, s.z, s.n_contacts, s.n_rattlers, s.u_per_particle, s.confirmed, s.wall_s, if cached { " (cached)" } else { "" }
+                    "seed {seed}: φ_J = {:.5}, z = {:.4}, N_c = {} (iso {}), N_r = {}, U/N = {:.3e}, confirmed = {}{}, {:.1} s{}",
+                    s.phi, s.z, s.n_contacts, s.extra.get("n_contacts_iso").map_or("?".into(), |v| v.to_string()),
+                    s.n_rattlers, s.u_per_particle, s.confirmed,
+                    match rejected { Some(k) if k > 0 => format!(", {k} stalled hypostatic states rejected"), _ => String::new() },
+                    s.wall_s, if cached { " (cached)" } else { "" }
                 );
                 if args.json {
                     let mut v = serde_json::to_value(s)?;

@@ -17,6 +17,19 @@
 //! A stalled minimiser looks jammed (physics.md): force balance is tested on the actual gradient,
 //! a stalled L-BFGS hands over to FIRE, and the final packing is confirmed by a second minimiser
 //! whose energy must not drop further.
+//!
+//! Spheres carry one more certificate. Near onset the overlaps are ~1e-9 and absolute rounding of
+//! the centres (~1e-15) limits every contact force to ~1e-7 relative precision, so a network one
+//! contact short of isostatic can pass Δ = 1e-4 while having no state of self-stress (its contact
+//! Jacobian's smallest singular value is ~1e-7, not ~1e-16): a marginal state that would unjam in
+//! exact arithmetic. Spheres have no quartic modes, so a rigid sphere network needs
+//! N_c ≥ N_c^iso = 3N′ − 2 (an exact count); a force-balanced sphere state with fewer contacts is
+//! counted as a stalled minimum (`Jammed::rejected_hypostatic`) and treated as unjammed.
+//! Conversely, a certified sphere packing with exactly N_c = N_c^iso below U_tol already has the
+//! onset network: its unique state of self-stress is positive, so as the pressure goes to zero
+//! every force shrinks in proportion and no contact opens before φ_J (and decompression closes
+//! no gap). For spheres the bisection therefore stops there instead of going on to
+//! `onset_u_tol`; φ then differs from φ_J by O(√(U/N)), far below the seed scatter.
 
 use super::objective::EnergyObjective;
 use crate::contact::ContactError;
@@ -86,6 +99,8 @@ pub enum ProtocolError {
         u_per_particle: f64,
         balance: f64,
     },
+    #[error("φ bisected to rounding at φ = {0:.9} without a certified jammed packing")]
+    NoJammedState(f64),
     #[error("no jamming onset within {0} compression steps")]
     TooManySteps(usize),
     #[error("invalid protocol parameters: {0}")]
@@ -112,6 +127,9 @@ pub struct Progress {
     pub jammed: bool,
     /// Energy evaluations of this step's minimisation.
     pub evaluations: usize,
+    /// Contacts between non-rattlers, and N_c^iso, of a jammed state (0 when unjammed).
+    pub n_contacts: usize,
+    pub n_contacts_iso: usize,
 }
 
 /// The first jammed packing at U_tol < U/N < 2 U_tol (the paper's), before the bisection goes on
@@ -141,6 +159,19 @@ pub struct Jammed {
     pub confirmed: bool,
     pub steps: usize,
     pub energy_evaluations: u64,
+    /// Force-balanced sphere states with N_c < N_c^iso met on the way, treated as unjammed.
+    pub rejected_hypostatic: usize,
+}
+
+/// The isostatic count certificate: for d_f = 3 (spheres, no quartic modes) a rigid network has
+/// N_c ≥ N_c^iso; other shapes may be hypostatic by their quartic modes and pass.
+fn rigid_by_count(net: &Network, dof: usize) -> bool {
+    dof != 3 || net.n_contacts >= net.n_contacts_iso
+}
+
+/// A certified sphere network with exactly N_c^iso contacts is the onset network (module docs).
+fn onset_network_by_count(net: &Network, dof: usize) -> bool {
+    dof == 3 && net.n_contacts == net.n_contacts_iso
 }
 
 /// Minimises until unjammed (U/N < U_tol) or force-balanced. The gradient tolerance handed to
@@ -246,8 +277,25 @@ pub fn jam(
     // the energy target: U_tol first, then onset_u_tol
     let mut target = *params;
     let mut at_u_tol = None;
+    let mut rejected = 0;
+    // the last certified jammed packing of the current target: returned if the step runs out
+    let mut last_jammed: Option<System> = None;
+    let done = |system: System, at_u_tol: Option<AtUTol>, steps: usize, rejected: usize| {
+        finish(system, params, at_u_tol, steps, start_evals, rejected)
+    };
     for k in 0..params.max_steps {
-        let r = relax(&mut system, &target)?;
+        let mut r = relax(&mut system, &target)?;
+        let dof = system.shape.dof();
+        let mut net = None;
+        if r.jammed {
+            let nw = network(system.n(), dof, &system.last_contacts());
+            if !rigid_by_count(&nw, dof) {
+                r.jammed = false;
+                rejected += 1;
+            } else {
+                net = Some(nw);
+            }
+        }
         progress(&Progress {
             step: k,
             phi,
@@ -255,7 +303,10 @@ pub fn jam(
             delta_phi: step,
             jammed: r.jammed,
             evaluations: r.evaluations,
+            n_contacts: net.as_ref().map_or(0, |n| n.n_contacts),
+            n_contacts_iso: net.as_ref().map_or(0, |n| n.n_contacts_iso),
         });
+        let onset_network = net.as_ref().is_some_and(|n| onset_network_by_count(n, dof));
         if r.jammed && fast {
             // overshot during the fast phase: back to the last unjammed packing, fine steps
             system = last_unjammed.clone();
@@ -267,11 +318,15 @@ pub fn jam(
             set_phi(&mut system, phi);
             continue;
         }
+        if r.jammed && at_u_tol.is_some() && onset_network {
+            return done(system, at_u_tol, k + 1, rejected);
+        }
         if r.jammed && r.u_per_particle < 2.0 * target.u_tol {
             if target.u_tol > params.onset_u_tol {
                 // the paper's packing: record it, then bisect on towards onset
-                let contacts = system.last_contacts();
-                let net = network(system.n(), system.shape.dof(), &contacts);
+                let net = net
+                    .as_ref()
+                    .expect("a certified jammed state has its network");
                 at_u_tol = Some(AtUTol {
                     phi: system.phi(),
                     u_per_particle: r.u_per_particle,
@@ -281,11 +336,16 @@ pub fn jam(
                     z: net.z,
                 });
                 target.u_tol = params.onset_u_tol;
+                if onset_network {
+                    return done(system, at_u_tol, k + 1, rejected);
+                }
             } else {
-                return finish(system, params, at_u_tol, k + 1, start_evals);
+                return done(system, at_u_tol, k + 1, rejected);
             }
         }
-        if !r.jammed {
+        if r.jammed {
+            last_jammed = Some(system.clone());
+        } else {
             last_unjammed = system.clone();
         }
         let new_direction = if r.jammed { -1.0 } else { 1.0 };
@@ -295,7 +355,11 @@ pub fn jam(
             direction = new_direction;
         }
         if step < 1e-12 * phi {
-            return finish(system, params, at_u_tol, k + 1, start_evals);
+            // φ is resolved to rounding: the closest certified jammed packing
+            let Some(best) = last_jammed.take() else {
+                return Err(ProtocolError::NoJammedState(system.phi()));
+            };
+            return done(best, at_u_tol, k + 1, rejected);
         }
         phi += direction * step;
         set_phi(&mut system, phi);
@@ -310,6 +374,7 @@ fn finish(
     at_u_tol: Option<AtUTol>,
     steps: usize,
     start_evals: u64,
+    rejected_hypostatic: usize,
 ) -> Result<Jammed, ProtocolError> {
     let n = system.n() as f64;
     let k = system.coords_per_particle();
@@ -342,6 +407,7 @@ fn finish(
         confirmed,
         steps,
         energy_evaluations: system.counters.evaluations - start_evals,
+        rejected_hypostatic,
         system,
     })
 }

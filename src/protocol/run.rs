@@ -54,6 +54,7 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
     extra.insert("n_contacts_all".into(), j.network.n_contacts_all.into());
     extra.insert("force_balance".into(), j.force_balance.into());
     extra.insert("compression_steps".into(), j.steps.into());
+    extra.insert("rejected_hypostatic".into(), j.rejected_hypostatic.into());
     extra.insert(
         "contact_fallbacks".into(),
         j.system.counters.fallbacks.into(),
