@@ -36,6 +36,19 @@ fn digest(rows: &[Row]) -> String {
     s
 }
 
+/// The order columns (Figs. 4 and 13), rounded to 1e-3: the order parameters are smooth in the
+/// orientations, which rounding moves by ~1e-12.
+fn digest_order(rows: &[Row]) -> String {
+    let mut s = String::from("family p w1 w2 seed s2 c4 c4_literal s2_local c4_local\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{} {} {} {} {} {:.3} {:.3} {:.3} {:.3} {:.3}\n",
+            r.family, r.p, r.w1, r.w2, r.seed, r.s2, r.c4, r.c4_literal, r.s2_local, r.c4_local
+        ));
+    }
+    s
+}
+
 #[test]
 fn smoke_stages_compute_plot_and_match_snapshots() {
     let dir = tempfile::tempdir().unwrap();
@@ -56,6 +69,12 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
             .all(|r| r.scale == "smoke" && r.n == Scale::Smoke.n()));
         insta::assert_snapshot!(name, digest(&rows));
     }
+    let order = survey::read_table(&c, "fig4").unwrap();
+    assert_eq!(order, survey::read_table(&c, "fig13").unwrap());
+    assert!(order
+        .iter()
+        .all(|r| (0.0..=1.0).contains(&r.s2) && r.c4 <= 1.0 && r.c4_literal <= 1.0));
+    insta::assert_snapshot!("order", digest_order(&order));
     let lit = std::fs::read_to_string(c.table("fig3_literature")).unwrap();
     insta::assert_snapshot!("fig3_literature", lit);
     // Fig. 12: the catalogue and its curves, rounded

@@ -108,7 +108,7 @@ pub fn c4_literal(axes: &[[Vector3<f64>; 3]]) -> f64 {
 }
 
 /// Per-particle local order; `None` for a particle without contacts.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct LocalOrder {
     pub s2: Vec<Option<f64>>,
     pub c4: Vec<Option<f64>>,
@@ -139,6 +139,72 @@ pub fn local_order(
             .push(Some(max_over_axes(&[axes[i]], &m, literal_term)));
     }
     out
+}
+
+/// Global order parameters of a packing and the means of the local ones over the particles
+/// that have contacts.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Order {
+    pub s2: f64,
+    pub c4: f64,
+    pub c4_literal: f64,
+    pub s2_local_mean: f64,
+    pub c4_local_mean: f64,
+    pub c4_literal_local_mean: f64,
+    /// Per-particle local values (`None` without contacts).
+    #[serde(skip)]
+    pub local: LocalOrder,
+}
+
+/// [`Order`] of particles of `shape` with orientations `orient`, `neighbors[i]` the particles
+/// in contact with i.
+pub fn order(shape: &Shape, orient: &[UnitQuaternion<f64>], neighbors: &[Vec<usize>]) -> Order {
+    let axes = lab_axes(orient);
+    let na = nematic_axis(shape);
+    let dirs: Vec<_> = axes.iter().map(|a| a[na]).collect();
+    let local = local_order(&dirs, &axes, neighbors);
+    let mean = |v: &[Option<f64>]| {
+        let x: Vec<f64> = v.iter().flatten().copied().collect();
+        if x.is_empty() {
+            0.0
+        } else {
+            x.iter().sum::<f64>() / x.len() as f64
+        }
+    };
+    Order {
+        s2: s2(&dirs).0,
+        c4: c4(&axes),
+        c4_literal: c4_literal(&axes),
+        s2_local_mean: mean(&local.s2),
+        c4_local_mean: mean(&local.c4),
+        c4_literal_local_mean: mean(&local.c4_literal),
+        local,
+    }
+}
+
+/// [`Order`] of a packing, neighbours from its contacts (η < 1, rattlers included).
+pub fn packing_order(packing: &crate::io::Packing) -> Result<Order, super::AnalysisError> {
+    let mut sys = super::state::system_from_packing(packing)?;
+    let contacts = sys.contacts()?;
+    let nb = neighbors(
+        sys.n(),
+        contacts
+            .iter()
+            .map(|c| (c.pair.i as usize, c.pair.j as usize)),
+    );
+    Ok(order(&sys.shape, &sys.orient, &nb))
+}
+
+/// Contacting neighbours of each of `n` particles from pairs (i, j).
+pub fn neighbors(n: usize, pairs: impl IntoIterator<Item = (usize, usize)>) -> Vec<Vec<usize>> {
+    let mut nb = vec![vec![]; n];
+    for (i, j) in pairs {
+        if i != j {
+            nb[i].push(j);
+            nb[j].push(i);
+        }
+    }
+    nb
 }
 
 #[cfg(test)]

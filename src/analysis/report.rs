@@ -7,7 +7,7 @@ use super::dynamical::{contact_jacobian, dynamical_matrix, min_overlap};
 use super::modes::{
     quartic_by_perturbation, quartic_by_rank, spectrum, DeltaUCurve, PerturbationSettings,
 };
-use super::order::{c4, c4_literal, lab_axes, local_order, nematic_axis, s2};
+use super::order::{neighbors, order};
 use super::state::State;
 use super::AnalysisError;
 use crate::energy::force_balance;
@@ -257,37 +257,22 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
     let median_overlap = overlaps.get(overlaps.len() / 2).copied().unwrap_or(0.0);
 
     // order (all particles)
-    let axes = lab_axes(&full.orient);
-    let na = nematic_axis(&shape);
-    let dirs: Vec<_> = axes.iter().map(|a| a[na]).collect();
-    let (s2v, _) = s2(&dirs);
-    let c4v = c4(&axes);
-    let c4l = c4_literal(&axes);
-    let mut neighbors = vec![vec![]; n];
-    for c in &state.contacts {
-        let (i, j) = (c.pair.i as usize, c.pair.j as usize);
-        if i != j {
-            neighbors[i].push(j);
-            neighbors[j].push(i);
-        }
-    }
-    let loc = local_order(&dirs, &axes, &neighbors);
-    let mean = |v: &[Option<f64>]| {
-        let x: Vec<f64> = v.iter().flatten().copied().collect();
-        if x.is_empty() {
-            0.0
-        } else {
-            x.iter().sum::<f64>() / x.len() as f64
-        }
-    };
+    let nbrs = neighbors(
+        n,
+        state
+            .contacts
+            .iter()
+            .map(|c| (c.pair.i as usize, c.pair.j as usize)),
+    );
+    let ord = order(&shape, &full.orient, &nbrs);
     let local: Vec<LocalRow> = (0..n)
         .map(|i| LocalRow {
             particle: i,
             rattler: net.rattler[i],
-            neighbors: neighbors[i].len(),
-            s2_local: loc.s2[i],
-            c4_local: loc.c4[i],
-            c4_literal_local: loc.c4_literal[i],
+            neighbors: nbrs[i].len(),
+            s2_local: ord.local.s2[i],
+            c4_local: ord.local.c4[i],
+            c4_literal_local: ord.local.c4_literal[i],
         })
         .collect();
 
@@ -324,12 +309,12 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
         median_overlap,
         at_onset,
         notes,
-        s2: s2v,
-        c4: c4v,
-        c4_literal: c4l,
-        s2_local_mean: mean(&loc.s2),
-        c4_local_mean: mean(&loc.c4),
-        c4_literal_local_mean: mean(&loc.c4_literal),
+        s2: ord.s2,
+        c4: ord.c4,
+        c4_literal: ord.c4_literal,
+        s2_local_mean: ord.s2_local_mean,
+        c4_local_mean: ord.c4_local_mean,
+        c4_literal_local_mean: ord.c4_literal_local_mean,
         curvature,
         n_quartic_perturbation: None,
         n_quartic_rank: None,

@@ -77,9 +77,11 @@ impl Stage {
 pub fn all() -> Vec<Stage> {
     vec![
         figures::fig03::stage(),
+        figures::fig04::stage(),
         figures::fig05::stage(),
         figures::fig06::stage(),
         figures::fig12::stage(),
+        figures::fig13::stage(),
     ]
 }
 

@@ -41,6 +41,13 @@ pub struct Row {
     pub z_u_tol: f64,
     pub wall_s: f64,
     pub energy_evaluations: usize,
+    /// Orientational order of the onset packing (section 2.4): nematic S2, standard cubatic C4,
+    /// the paper's literal C4, and the means of the local S2 and C4 (Appendix B).
+    pub s2: f64,
+    pub c4: f64,
+    pub c4_literal: f64,
+    pub s2_local: f64,
+    pub c4_local: f64,
 }
 
 impl Row {
@@ -91,6 +98,15 @@ pub fn run(
         let at = s.extra.get("at_u_tol");
         let at_f = |key: &str| at.and_then(|a| a[key].as_f64()).unwrap_or(f64::NAN);
         let num = |key: &str| s.extra.get(key).and_then(|v| v.as_u64()).unwrap_or(0) as usize;
+        let order = crate::analysis::order::packing_order(&packing).map_err(|err| {
+            anyhow!(
+                "order parameters of ({}, {}, {}) seed {}: {err}",
+                e.p,
+                e.w1,
+                e.w2,
+                reqs[k].seed
+            )
+        })?;
         rows.push(Row {
             scale: ctx.scale.to_string(),
             family: e.family.key().to_string(),
@@ -114,6 +130,11 @@ pub fn run(
             z_u_tol: at_f("z"),
             wall_s: s.wall_s,
             energy_evaluations: s.energy_evaluations,
+            s2: order.s2,
+            c4: order.c4,
+            c4_literal: order.c4_literal,
+            s2_local: order.s2_local_mean,
+            c4_local: order.c4_local_mean,
         });
     }
     Ok((Some(rows), report))

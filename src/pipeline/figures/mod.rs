@@ -2,7 +2,10 @@
 //! measurements, which table) and its plot step.
 
 pub mod fig03;
+pub mod fig04;
 pub mod fig05;
 pub mod fig06;
 pub mod fig12;
+pub mod fig13;
+pub mod scatter;
 pub mod style;

@@ -1,0 +1,83 @@
+//! Per-packing scatter figures from a survey table (Figs. 4 and 13): one panel per pair of
+//! columns, one point per packing with its family's symbol.
+
+use super::style;
+use crate::pipeline::catalogue::Family;
+use crate::pipeline::survey::Row;
+use crate::plot::{self, err, Figure};
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// One panel: a caption, axis descriptions, the two columns, and whether to draw y = x.
+pub struct Panel {
+    pub caption: &'static str,
+    pub x_desc: &'static str,
+    pub y_desc: &'static str,
+    pub x: fn(&Row) -> f64,
+    pub y: fn(&Row) -> f64,
+    pub diagonal: bool,
+}
+
+/// Panels side by side under one title (the figure's name; the scale is appended).
+pub struct Scatter {
+    pub title: &'static str,
+    pub rows: Vec<Row>,
+    pub panels: Vec<Panel>,
+}
+
+/// Axis range covering `values` from 0 (order parameters are non-negative up to rounding), with
+/// a 5% margin.
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((0.0f64, 0.1f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+impl Figure for Scatter {
+    fn size(&self) -> (u32, u32) {
+        (700 * self.panels.len() as u32 + 100, 650)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let title = format!("{} ({})", self.title, style::scale_note(&self.rows));
+        let root = root.titled(&title, plot::text(20)).map_err(err)?;
+        let areas = root.split_evenly((1, self.panels.len()));
+        for (area, p) in areas.iter().zip(&self.panels) {
+            let xr = range(self.rows.iter().map(p.x));
+            let yr = range(self.rows.iter().map(p.y));
+            let mut chart = ChartBuilder::on(area)
+                .caption(p.caption, plot::text(18))
+                .margin(15)
+                .x_label_area_size(50)
+                .y_label_area_size(60)
+                .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+                .map_err(err)?;
+            style::axes(&mut chart, p.x_desc, p.y_desc)?;
+            if p.diagonal {
+                let hi = xr.1.min(yr.1);
+                style::dashed(&mut chart, vec![(0.0, 0.0), (hi, hi)], BLACK, 6)?;
+            }
+            for fam in Family::ALL {
+                let pts: Vec<&Row> = self.rows.iter().filter(|r| r.family() == fam).collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                let (mk, col) = style::marker(fam);
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .map(|r| mk.element(((p.x)(r), (p.y)(r)), style::R, col)),
+                    )
+                    .map_err(err)?
+                    .label(fam.label())
+                    .legend(move |(px, py)| mk.element((px + 10, py), style::R, col));
+            }
+            plot::legend(&mut chart, SeriesLabelPosition::UpperRight, 13)?;
+        }
+        Ok(())
+    }
+}
