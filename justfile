@@ -17,6 +17,10 @@ fig5 *FLAGS:
 fig3 *FLAGS:
     cargo run --release -- fig 3 {{FLAGS}}
 
+# Fig. 4: orientational order S2 and C4 of the Protocol 1 packings.
+fig4 *FLAGS:
+    cargo run --release -- fig 4 {{FLAGS}}
+
 # Fig. 6: z_J against asphericity.
 fig6 *FLAGS:
     cargo run --release -- fig 6 {{FLAGS}}
@@ -24,6 +28,14 @@ fig6 *FLAGS:
 # Fig. 12: the shape catalogue in the beta-A plane.
 fig12 *FLAGS:
     cargo run --release -- fig 12 {{FLAGS}}
+
+# Fig. 13: global against local orientational order.
+fig13 *FLAGS:
+    cargo run --release -- fig 13 {{FLAGS}}
+
+# Fig. 14: distribution of the Gaussian curvature at contacts.
+fig14 *FLAGS:
+    cargo run --release -- fig 14 {{FLAGS}}
 
 # Every stage that exists, then the reproduction report paper/report.md.
 all *FLAGS:

@@ -75,6 +75,21 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
         .iter()
         .all(|r| (0.0..=1.0).contains(&r.s2) && r.c4 <= 1.0 && r.c4_literal <= 1.0));
     insta::assert_snapshot!("order", digest_order(&order));
+    let bins: Vec<superjam::pipeline::figures::fig14::BinRow> =
+        superjam::io_util::read_csv(&c.table("fig14")).unwrap();
+    let mut k = String::from("family p w1 w2 z finite above infinite median\n");
+    for g in superjam::pipeline::figures::fig14::by_shape(&bins) {
+        let r = g[0];
+        let mass: f64 = g.iter().map(|b| b.density * (b.bin_hi - b.bin_lo)).sum();
+        // the densities integrate to the fraction of finite values inside the range
+        let inside = (r.finite - r.above) as f64 / r.finite as f64;
+        assert!((mass - inside).abs() < 1e-9, "{mass} vs {inside}");
+        k.push_str(&format!(
+            "{} {} {} {} {:.3} {} {} {} {:.3}\n",
+            r.family, r.p, r.w1, r.w2, r.z, r.finite, r.above, r.infinite, r.median
+        ));
+    }
+    insta::assert_snapshot!("fig14", k);
     let lit = std::fs::read_to_string(c.table("fig3_literature")).unwrap();
     insta::assert_snapshot!("fig3_literature", lit);
     // Fig. 12: the catalogue and its curves, rounded

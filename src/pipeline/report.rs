@@ -46,13 +46,14 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
         scale(super::scale::Scale::Paper),
     )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
-    let sections: [(&str, Section); 6] = [
+    let sections: [(&str, Section); 7] = [
         ("fig3", fig3),
         ("fig4", fig4),
         ("fig5", fig5),
         ("fig6", fig6),
         ("fig12", fig12),
         ("fig13", fig13),
+        ("fig14", fig14),
     ];
     for (name, f) in sections {
         if ctx.table(name).exists() {
@@ -379,6 +380,50 @@ fn fig13(ctx: &Context, w: &mut String) -> Result<()> {
         )?;
     }
     writeln!(w)?;
+    Ok(())
+}
+
+/// K_G below which a contact counts as flat in the Fig. 14 summary.
+pub const FLAT_K: f64 = 0.2;
+
+fn fig14(ctx: &Context, w: &mut String) -> Result<()> {
+    use super::figures::fig14::{by_shape, label, BinRow};
+    let rows: Vec<BinRow> = read_csv(&ctx.table("fig14"))?;
+    writeln!(w, "## Fig. 14: Gaussian curvature at contacts\n")?;
+    writeln!(w, "![Fig. 14](../figures/fig14.png)\n")?;
+    writeln!(w, "> Paper: \"Probability distribution of the scaled Gaussian curvature at each interparticle contact P(K_G) in superellipsoid packings generated via Protocol 1 [...]\" Text: for cube-like superellipsoids with p = 2 and small z_J, P(K_G) has a wide tail to small K_G; for oblate and prolate ellipsoids it is much narrower and does not extend to small K_G.\n")?;
+    if let Some(r) = rows.first() {
+        writeln!(
+            w,
+            "*Scale `{}`: N = {}, {} packing(s) per shape.*\n",
+            r.scale, r.n, r.packings
+        )?;
+    }
+    writeln!(
+        w,
+        "| shape | z_J | median K_G | K_G < {FLAT_K} | K_G > 4 | infinite (edges, tips) |"
+    )?;
+    writeln!(w, "|---|---|---|---|---|---|")?;
+    for shape in by_shape(&rows) {
+        let r = shape[0];
+        let total = (r.finite + r.infinite).max(1) as f64;
+        let flat: f64 = shape
+            .iter()
+            .filter(|b| b.bin_hi <= FLAT_K + 1e-12)
+            .map(|b| b.density * (b.bin_hi - b.bin_lo) * r.finite as f64)
+            .sum();
+        writeln!(
+            w,
+            "| {} | {:.2} | {:.3} | {:.1}% | {:.1}% | {:.1}% |",
+            label(r).split(", z_J").next().unwrap_or(""),
+            r.z,
+            r.median,
+            100.0 * flat / total,
+            100.0 * r.above as f64 / total,
+            100.0 * r.infinite as f64 / total
+        )?;
+    }
+    writeln!(w, "\nPercentages are of all K_G values (two per contact between non-rattlers). The histogram covers 0 ≤ K_G < 4.\n")?;
     Ok(())
 }
 

@@ -82,6 +82,7 @@ pub fn all() -> Vec<Stage> {
         figures::fig06::stage(),
         figures::fig12::stage(),
         figures::fig13::stage(),
+        figures::fig14::stage(),
     ]
 }
 

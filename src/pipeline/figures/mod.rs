@@ -7,5 +7,6 @@ pub mod fig05;
 pub mod fig06;
 pub mod fig12;
 pub mod fig13;
+pub mod fig14;
 pub mod scatter;
 pub mod style;
