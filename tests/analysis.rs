@@ -78,6 +78,19 @@ fn sphere_packing_is_isostatic_without_quartic_modes() {
     let spec = spectrum(&dm.m, 3).unwrap();
     let n = dm.m.nrows();
     let norm = frob(&dm.m);
+    let np = n / 3;
+    let m_t = (0..3)
+        .map(|a| {
+            (0..n)
+                .map(|r| {
+                    let row: f64 = (0..np).map(|p| dm.m[(r, p * 3 + a)]).sum();
+                    (row / (np as f64).sqrt()).powi(2)
+                })
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        .sqrt();
+    assert!(m_t < 1e-7 * norm, "translational residual {m_t}");
     for i in 0..n {
         let v = spec.vectors.col(i);
         let mv = &dm.m * v;
@@ -85,10 +98,13 @@ fn sphere_packing_is_isostatic_without_quartic_modes() {
             .map(|k| (mv[k] - spec.values[i] * v[k]).powi(2))
             .sum::<f64>()
             .sqrt();
-        assert!(
-            res <= 100.0 * f64::EPSILON * n as f64 * norm,
-            "mode {i}: {res}"
-        );
+        // The translations t_a are split off exactly (deflation, M + σ Σ t_a t_aᵀ). The
+        // finite-difference matrix is translation invariant only to ‖M T‖ (gradient rounding
+        // over the step: ~1e-8 relative), and that residual is what separating the translations
+        // exactly costs each eigenpair of M; on top comes the solver's backward error relative
+        // to ‖M‖ + |σ|.
+        let tol = 100.0 * f64::EPSILON * n as f64 * (norm + spec.deflation_shift.abs()) + m_t;
+        assert!(res <= tol, "mode {i}: {res} (‖M‖ = {norm})");
     }
 }
 

@@ -27,6 +27,9 @@ pub struct Spectrum {
     pub trivial: [usize; 3],
     /// Weight of each of those modes in the uniform-translation subspace (≈ 1).
     pub trivial_overlap: [f64; 3],
+    /// The shift σ of the deflation (the matrix decomposed is M + σ Σ_a t_a t_aᵀ): eigenpairs
+    /// are accurate to rounding relative to ‖M‖ + |σ|.
+    pub deflation_shift: f64,
 }
 
 impl Spectrum {
@@ -46,13 +49,46 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
             "dynamical matrix of dimension {n} for d_f = {dof}"
         )));
     }
-    let evd = m
+    let np = n / dof;
+    // Deflation: the uniform translations t_a (entries 1/√N′ on coordinate a of every particle)
+    // are exact zero modes of M, but near jamming onset the quartic eigenvalues (∝ pressure)
+    // reach the finite-difference noise (~1e-10), and a plain decomposition mixes them with the
+    // translations. Adding σ Σ_a t_a t_aᵀ with σ below the whole spectrum splits the translations
+    // off exactly, leaving every other eigenvector orthogonal to them; their λ are then the
+    // Rayleigh quotients t_aᵀ M t_a of the original matrix (≈ 0, the residual of its
+    // translational invariance).
+    let bound = (0..n)
+        .map(|r| (0..n).map(|c| m[(r, c)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    // below −ρ(M) (the largest absolute row sum bounds the spectral radius)
+    let sigma = -(1.0 + bound);
+    let mut md = m.to_owned();
+    for a in 0..3 {
+        for p in 0..np {
+            for q in 0..np {
+                md[(p * dof + a, q * dof + a)] += sigma / np as f64;
+            }
+        }
+    }
+    let evd = md
         .self_adjoint_eigen(Side::Lower)
         .map_err(|e| AnalysisError::Numerical(format!("eigendecomposition: {e:?}")))?;
     let s = evd.S();
-    let values: Vec<f64> = (0..n).map(|i| s[i]).collect();
-    let vectors = evd.U().to_owned();
-    let np = n / dof;
+    let u = evd.U();
+    // the three lowest are the translations (at ≈ σ); their λ from the original matrix
+    let rayleigh = |k: usize| -> f64 {
+        let v: Vec<f64> = (0..n).map(|r| u[(r, k)]).collect();
+        (0..n)
+            .map(|r| v[r] * (0..n).map(|c| m[(r, c)] * v[c]).sum::<f64>())
+            .sum()
+    };
+    let raw: Vec<f64> = (0..n)
+        .map(|i| if i < 3 { rayleigh(i) } else { s[i] })
+        .collect();
+    let mut idx: Vec<usize> = (0..n).collect();
+    idx.sort_by(|&a, &b| raw[a].total_cmp(&raw[b]));
+    let values: Vec<f64> = idx.iter().map(|&i| raw[i]).collect();
+    let vectors = Mat::from_fn(n, n, |r, c| u[(r, idx[c])]);
     let translational = (0..n)
         .map(|i| {
             (0..np)
@@ -85,6 +121,7 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
         translational,
         trivial,
         trivial_overlap: trivial.map(|i| overlap[i]),
+        deflation_shift: sigma,
     })
 }
 
