@@ -10,6 +10,7 @@ use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot;
 use anyhow::Result;
+use plotters::prelude::SeriesLabelPosition;
 use std::path::PathBuf;
 
 pub fn stage() -> Stage {
@@ -39,6 +40,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
                 x: |r| r.c4,
                 y: |r| r.s2,
                 diagonal: false,
+                legend: SeriesLabelPosition::UpperRight,
             },
             Panel {
                 caption: "(a, inset) S2 vs β",
@@ -47,6 +49,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
                 x: |r| r.beta,
                 y: |r| r.s2,
                 diagonal: false,
+                legend: SeriesLabelPosition::UpperRight,
             },
         ],
     };

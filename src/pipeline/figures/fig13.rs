@@ -1,6 +1,6 @@
 //! Fig. 13 (Appendix B): global against local order for every Protocol 1 packing, (a) nematic
 //! S2 against the mean local S2^loc (eq. 11), (b) cubatic C4 against the mean local C4^loc
-//! (eq. 12, standard form), local values over the particles in contact. Dashed: y = x.
+//! (eq. 12, standard form), local values over the particles in contact. Dashed in (b): y = x.
 
 use super::scatter::{Panel, Scatter};
 use crate::pipeline::catalogue;
@@ -8,6 +8,7 @@ use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot;
 use anyhow::Result;
+use plotters::prelude::SeriesLabelPosition;
 use std::path::PathBuf;
 
 pub fn stage() -> Stage {
@@ -36,7 +37,9 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
                 y_desc: "global nematic S2",
                 x: |r| r.s2_local,
                 y: |r| r.s2,
-                diagonal: true,
+                // the local S2 of ~z neighbours sits on a high small-sample baseline (~0.3)
+                diagonal: false,
+                legend: SeriesLabelPosition::UpperLeft,
             },
             Panel {
                 caption: "(b) C4 vs C4_loc",
@@ -45,6 +48,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
                 x: |r| r.c4_local,
                 y: |r| r.c4,
                 diagonal: true,
+                legend: SeriesLabelPosition::UpperLeft,
             },
         ],
     };

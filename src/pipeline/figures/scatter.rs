@@ -9,7 +9,8 @@ use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// One panel: a caption, axis descriptions, the two columns, and whether to draw y = x.
+/// One panel: a caption, axis descriptions, the two columns, whether to draw y = x, and the
+/// legend's corner.
 pub struct Panel {
     pub caption: &'static str,
     pub x_desc: &'static str,
@@ -17,6 +18,8 @@ pub struct Panel {
     pub x: fn(&Row) -> f64,
     pub y: fn(&Row) -> f64,
     pub diagonal: bool,
+    /// Where the legend goes (a corner the points leave free).
+    pub legend: SeriesLabelPosition,
 }
 
 /// Panels side by side under one title (the figure's name; the scale is appended).
@@ -76,7 +79,7 @@ impl Figure for Scatter {
                     .label(fam.label())
                     .legend(move |(px, py)| mk.element((px + 10, py), style::R, col));
             }
-            plot::legend(&mut chart, SeriesLabelPosition::UpperRight, 13)?;
+            plot::legend(&mut chart, p.legend.clone(), 13)?;
         }
         Ok(())
     }
