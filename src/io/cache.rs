@@ -150,20 +150,20 @@ fn write_canonical(v: &Value, out: &mut String) {
 pub enum CacheError {
     #[error("cache key inputs cannot be serialised: {0}")]
     Key(serde_json::Error),
-    #[error("cache entry {key}: the value cannot be serialised: {source}")]
+    #[error("cache entry {key}: the value cannot be serialised")]
     Encode {
         key: String,
         source: serde_json::Error,
     },
     #[error(
-        "cache entry {path} is intact but does not decode as the requested type ({source}); \
-         did a result type change without a new ENGINE_VERSION?"
+        "cache entry {path} is intact but does not decode as the requested type (did a result \
+         type change without a new ENGINE_VERSION?)"
     )]
     Decode {
         path: PathBuf,
         source: serde_json::Error,
     },
-    #[error("cache I/O on {path}: {source}")]
+    #[error("cache I/O on {path}")]
     Io { path: PathBuf, source: io::Error },
 }
 

@@ -149,7 +149,7 @@ pub struct Summary {
 /// Why a packing could not be read, validated or written. Each variant names what is wrong.
 #[derive(Debug, thiserror::Error)]
 pub enum PackingError {
-    #[error("cannot read packing file {path}: {source}")]
+    #[error("cannot read packing file {path}")]
     Read { path: PathBuf, source: io::Error },
     #[error("cannot write packing file {path}: {cause:#}")]
     Write { path: PathBuf, cause: anyhow::Error },
