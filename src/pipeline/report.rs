@@ -177,11 +177,16 @@ fn fig5(ctx: &Context, w: &mut String) -> Result<()> {
     if let Some(t) = top.filter(|t| t.phi.0 > PHI_ORDERED) {
         writeln!(
             w,
-            "- Deviation: the largest φ_J, {} for {} {} at 𝒜 = {:.3}, is far above the paper's peak of 0.70–0.74 and scatters between seeds: cube-like shapes can order during compression at this small N (C4 of these packings: `superjam analyze`).",
+            "- Deviation: the largest φ_J, {} for {} {} at 𝒜 = {:.3}, is far above the paper's peak of 0.70–0.74 and scatters between seeds: cube-like shapes can order during compression at this small N (their cubatic C4: {}; Fig. 4).",
             pm(t.phi, 4),
             t.family.label(),
             super::catalogue::Entry::new(t.p, t.w1, t.w2).name(),
-            t.asphericity
+            t.asphericity,
+            rows.iter()
+                .filter(|r| r.p == t.p && r.w1 == t.w1 && r.w2 == t.w2)
+                .map(|r| format!("{:.2} at φ_J = {:.3}", r.c4, r.phi))
+                .collect::<Vec<_>>()
+                .join(", ")
         )?;
     }
     if let Some(peak) = means
