@@ -24,7 +24,7 @@ use std::process::ExitCode;
 
 /// Jammed packings of frictionless 3D superellipsoids (Yuan et al., Soft Matter 15, 9751, 2019).
 #[derive(Debug, Parser)]
-#[command(name = "superjam", version, arg_required_else_help = true)]
+#[command(name = "superjam", version = crate::ENGINE_VERSION, arg_required_else_help = true)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
