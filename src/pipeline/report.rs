@@ -45,6 +45,20 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
         scale(super::scale::Scale::Quick),
         scale(super::scale::Scale::Paper),
     )?;
+    writeln!(
+        w,
+        "## The paper's known slips, and what superjam does instead\n\n\
+         - Eq. (3), the contact force 2εζη n/(r·n): the exact gradient of U = (ε/2)(1 − η²)² is \
+         2εη²(1 − η²) n/(r·n) (η², not η, and repulsive; eq. (3) as printed is attractive for ζ < 0). \
+         superjam uses the exact force and torque, checked against finite differences of the energy \
+         (`tests/contact_properties.rs`, `force_and_torque_are_the_exact_negative_gradient`; the whole system in `src/energy/system.rs`); eq. (3) agrees with it only as η → 1.\n\
+         - Eqs. (9) and (10), the spheroid bounds of Fig. 12: they evaluate to the sphericity 1 − 𝒜; the \
+         bounds drawn are 1 − eq. (9) and 1 − eq. (10) (Fig. 12 below).\n\
+         - Eq. (7), C4 as worded (per particle the best-aligned axis's P4) has an isotropic baseline near \
+         0.29, not the ≈ 0.07 the paper reports; the tables and figures use the standard normalised \
+         cubatic form and keep the literal one as `c4_literal` (Fig. 4 below). Eq. (6)'s \"average over \
+         all pairs\" is read as the standard per-particle Q-tensor (checked against freud).\n"
+    )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
     let sections: [(&str, Section); 7] = [
         ("fig3", fig3),
