@@ -335,11 +335,11 @@ fn order_and_curvature_on_packings() {
     let a = analyze(&fixture("sb15_n32_s1"), &AnalyzeOptions::default()).unwrap();
     let r = &a.report;
     for v in [
-        r.s2,
-        r.c4,
-        r.c4_literal,
-        r.s2_local_mean,
-        r.c4_literal_local_mean,
+        r.order.s2,
+        r.order.c4,
+        r.order.c4_literal,
+        r.order.s2_local_mean,
+        r.order.c4_literal_local_mean,
     ] {
         assert!((-0.5..=1.0).contains(&v), "{v}");
     }

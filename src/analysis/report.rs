@@ -7,7 +7,7 @@ use super::dynamical::{contact_jacobian, dynamical_matrix, min_overlap};
 use super::modes::{
     quartic_by_perturbation, quartic_by_rank, spectrum, DeltaUCurve, PerturbationSettings,
 };
-use super::order::{neighbors, order};
+use super::order::{neighbors, order, Order};
 use super::state::State;
 use super::AnalysisError;
 use crate::energy::force_balance;
@@ -58,13 +58,10 @@ pub struct Report {
     /// Why the packing is not at onset, or other warnings (e.g. the step is not far below the
     /// smallest overlap).
     pub notes: Vec<String>,
-    pub s2: f64,
-    pub c4: f64,
-    pub c4_literal: f64,
-    /// Means of the local order parameters over particles with contacts.
-    pub s2_local_mean: f64,
-    pub c4_local_mean: f64,
-    pub c4_literal_local_mean: f64,
+    /// S2, C4, literal C4 and the means of the local ones over particles with contacts
+    /// (flattened into the JSON).
+    #[serde(flatten)]
+    pub order: Order,
     /// Scaled Gaussian curvature K_G at the contacts, both sides (2 N_c values).
     pub curvature: Stats,
     /// Quartic modes by ΔU(δ) (a); `None` without `modes`.
@@ -309,12 +306,7 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
         median_overlap,
         at_onset,
         notes,
-        s2: ord.s2,
-        c4: ord.c4,
-        c4_literal: ord.c4_literal,
-        s2_local_mean: ord.s2_local_mean,
-        c4_local_mean: ord.c4_local_mean,
-        c4_literal_local_mean: ord.c4_literal_local_mean,
+        order: ord,
         curvature,
         n_quartic_perturbation: None,
         n_quartic_rank: None,

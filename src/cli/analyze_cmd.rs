@@ -137,7 +137,7 @@ pub fn run(args: AnalyzeArgs) -> Result<ExitCode> {
     );
     eprintln!(
         "S2 = {:.4}, C4 = {:.4}, C4 (literal) = {:.4}; K_G median {:.4} (min {:.4})",
-        r.s2, r.c4, r.c4_literal, r.curvature.median, r.curvature.min
+        r.order.s2, r.order.c4, r.order.c4_literal, r.curvature.median, r.curvature.min
     );
     if let Some(m) = &r.modes {
         eprintln!(

@@ -4,11 +4,10 @@
 //! of the paper are renderings of single packings (export one with `superjam pack --format xyz`
 //! and open it in OVITO); they are not drawn here.
 
-use super::scatter::{Panel, Scatter};
+use super::scatter::{self, Panel};
 use crate::pipeline::catalogue;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
-use crate::plot;
 use anyhow::Result;
 use plotters::prelude::SeriesLabelPosition;
 use std::path::PathBuf;
@@ -28,11 +27,11 @@ fn compute(ctx: &Context) -> Result<Computed> {
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let rows = survey::read_table(ctx, "fig4")?;
-    let fig = Scatter {
-        title: "Fig. 4(a): nematic S2 and cubatic C4",
-        rows,
-        panels: vec![
+    scatter::plot_table(
+        ctx,
+        "fig4",
+        "Fig. 4(a): nematic S2 and cubatic C4",
+        vec![
             Panel {
                 caption: "(a) S2 vs C4",
                 x_desc: "cubatic C4",
@@ -52,7 +51,5 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
                 legend: SeriesLabelPosition::UpperRight,
             },
         ],
-    };
-    let (png, svg) = plot::save(&fig, &ctx.figures_dir, "fig4")?;
-    Ok(vec![png, svg])
+    )
 }

@@ -2,11 +2,10 @@
 //! S2 against the mean local S2^loc (eq. 11), (b) cubatic C4 against the mean local C4^loc
 //! (eq. 12, standard form), local values over the particles in contact. Dashed in (b): y = x.
 
-use super::scatter::{Panel, Scatter};
+use super::scatter::{self, Panel};
 use crate::pipeline::catalogue;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
-use crate::plot;
 use anyhow::Result;
 use plotters::prelude::SeriesLabelPosition;
 use std::path::PathBuf;
@@ -26,11 +25,11 @@ fn compute(ctx: &Context) -> Result<Computed> {
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let rows = survey::read_table(ctx, "fig13")?;
-    let fig = Scatter {
-        title: "Fig. 13: global vs local order",
-        rows,
-        panels: vec![
+    scatter::plot_table(
+        ctx,
+        "fig13",
+        "Fig. 13: global vs local order",
+        vec![
             Panel {
                 caption: "(a) S2 vs S2_loc",
                 x_desc: "local nematic S2_loc (mean)",
@@ -51,7 +50,5 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
                 legend: SeriesLabelPosition::UpperLeft,
             },
         ],
-    };
-    let (png, svg) = plot::save(&fig, &ctx.figures_dir, "fig13")?;
-    Ok(vec![png, svg])
+    )
 }

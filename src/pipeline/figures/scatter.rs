@@ -3,11 +3,13 @@
 
 use super::style;
 use crate::pipeline::catalogue::Family;
-use crate::pipeline::survey::Row;
+use crate::pipeline::stage::Context;
+use crate::pipeline::survey::{self, Row};
 use crate::plot::{self, err, Figure};
 use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::path::PathBuf;
 
 /// One panel: a caption, axis descriptions, the two columns, whether to draw y = x, and the
 /// legend's corner.
@@ -27,6 +29,26 @@ pub struct Scatter {
     pub title: &'static str,
     pub rows: Vec<Row>,
     pub panels: Vec<Panel>,
+}
+
+/// The plot step of a scatter stage: reads the survey table `name`, draws `figures/<name>`.
+pub fn plot_table(
+    ctx: &Context,
+    name: &str,
+    title: &'static str,
+    panels: Vec<Panel>,
+) -> Result<Vec<PathBuf>> {
+    let rows = survey::read_table(ctx, name)?;
+    let (png, svg) = plot::save(
+        &Scatter {
+            title,
+            rows,
+            panels,
+        },
+        &ctx.figures_dir,
+        name,
+    )?;
+    Ok(vec![png, svg])
 }
 
 /// Axis range covering `values` from 0 (order parameters are non-negative up to rounding), with
