@@ -25,6 +25,10 @@ fig4 *FLAGS:
 fig6 *FLAGS:
     cargo run --release -- fig 6 {{FLAGS}}
 
+# Fig. 9: eigenvalues and translational fractions of the dynamical matrix.
+fig9 *FLAGS:
+    cargo run --release -- fig 9 {{FLAGS}}
+
 # Fig. 12: the shape catalogue in the beta-A plane.
 fig12 *FLAGS:
     cargo run --release -- fig 12 {{FLAGS}}

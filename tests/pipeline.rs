@@ -90,6 +90,31 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
         ));
     }
     insta::assert_snapshot!("fig14", k);
+    let modes: Vec<superjam::pipeline::figures::fig09::ModeRow> =
+        superjam::io_util::read_csv(&c.table("fig9")).unwrap();
+    let mut m = String::from("family p w1 w2 n_c n_c_iso n_q_perturbation n_q_rank modes\n");
+    for g in superjam::pipeline::figures::fig09::by_packing(&modes) {
+        let r = g[0];
+        // the paper's claim, by both counts
+        assert_eq!(
+            r.n_contacts as i64,
+            r.n_contacts_iso as i64 - r.n_quartic_rank,
+            "{r:?}"
+        );
+        m.push_str(&format!(
+            "{} {} {} {} {} {} {} {} {}\n",
+            r.family,
+            r.p,
+            r.w1,
+            r.w2,
+            r.n_contacts,
+            r.n_contacts_iso,
+            r.n_quartic_perturbation,
+            r.n_quartic_rank,
+            g.len()
+        ));
+    }
+    insta::assert_snapshot!("fig9", m);
     let lit = std::fs::read_to_string(c.table("fig3_literature")).unwrap();
     insta::assert_snapshot!("fig3_literature", lit);
     // Fig. 12: the catalogue and its curves, rounded

@@ -60,11 +60,12 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
          all pairs\" is read as the standard per-particle Q-tensor (checked against freud).\n"
     )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
-    let sections: [(&str, Section); 7] = [
+    let sections: [(&str, Section); 8] = [
         ("fig3", fig3),
         ("fig4", fig4),
         ("fig5", fig5),
         ("fig6", fig6),
+        ("fig9", fig9),
         ("fig12", fig12),
         ("fig13", fig13),
         ("fig14", fig14),
@@ -400,6 +401,61 @@ fn fig13(ctx: &Context, w: &mut String) -> Result<()> {
     }
     writeln!(w)?;
     Ok(())
+}
+
+fn fig9(ctx: &Context, w: &mut String) -> Result<()> {
+    use super::figures::fig09::{by_packing, label, ModeRow};
+    let rows: Vec<ModeRow> = read_csv(&ctx.table("fig9"))?;
+    writeln!(w, "## Fig. 9: eigenvalues and translational fractions\n")?;
+    writeln!(w, "![Fig. 9](../figures/fig9.png)\n")?;
+    writeln!(w, "> Paper: \"(a) Sorted eigenvalues λ_i of the dynamical matrix for packings of several shapes, including three types of superballs (p = 1.02, 1.15, and 1.5) and three types of self-dual ellipsoids (w1 = 0.98, 0.9, and 0.6). Three distinct regimes of the spectrum are marked 1, 2, and 3. (b) The contribution of the translational degrees of freedom T_i to each eigenmode [...]\" The claim behind it: N_c = N_c^iso − N_q, the quartic modes forming regime 1.\n")?;
+    if let Some(r) = rows.first() {
+        writeln!(w, "*Scale `{}`: N = {}, one packing per shape (seed {}), stopped at U/N ≈ U_tol = 1e-10 as in the paper.*\n", r.scale, r.n, r.seed)?;
+    }
+    writeln!(w, "| shape | φ | N_c | N_c^iso | N_q (a) ΔU(δ) | N_q (b) rank J | N_c = N_c^iso − N_q | regime 1: λ, mean T | regime 2 | regime 3 |")?;
+    writeln!(w, "|---|---|---|---|---|---|---|---|---|---|")?;
+    for g in by_packing(&rows) {
+        let r = g[0];
+        let nq = r.n_quartic_perturbation;
+        let m = g.len();
+        // m = d_f N′ − 3 non-trivial modes; regime 3 is the top 3N′ − 3 of them
+        let n_prime = (m + 3) / dof_of(r);
+        let n3 = (3 * n_prime).saturating_sub(3);
+        let regime = |lo: usize, hi: usize| -> String {
+            if hi <= lo {
+                return "–".into();
+            }
+            let s = &g[lo..hi];
+            let t = s.iter().map(|m| m.translational).sum::<f64>() / s.len() as f64;
+            format!("{:.1e}–{:.1e}, {t:.2}", s[0].lambda, s[s.len() - 1].lambda)
+        };
+        writeln!(
+            w,
+            "| {} | {:.4} | {} | {} | {nq} | {} | {} | {} | {} | {} |",
+            label(r),
+            r.phi,
+            r.n_contacts,
+            r.n_contacts_iso,
+            r.n_quartic_rank,
+            if r.n_contacts as i64 == r.n_contacts_iso as i64 - nq as i64
+                && nq as i64 == r.n_quartic_rank
+            {
+                "yes"
+            } else {
+                "**no**"
+            },
+            regime(0, nq.min(m)),
+            regime(nq.min(m), m.saturating_sub(n3)),
+            regime(m.saturating_sub(n3).max(nq.min(m)), m)
+        )?;
+    }
+    writeln!(w, "\nRegime 1 is the N_q quartic modes, regime 3 the top 3N′ − 3 modes (mostly translational), regime 2 the rest; each cell gives the λ range and the mean T_i.\n")?;
+    Ok(())
+}
+
+/// d_f of a Fig. 9 row's shape (5 for spheroids, 3 for spheres, else 6).
+fn dof_of(r: &super::figures::fig09::ModeRow) -> usize {
+    crate::geometry::Shape::from_paper(r.p, r.w1, r.w2).map_or(6, |s| s.dof())
 }
 
 /// K_G below which a contact counts as flat in the Fig. 14 summary.

@@ -80,6 +80,7 @@ pub fn all() -> Vec<Stage> {
         figures::fig04::stage(),
         figures::fig05::stage(),
         figures::fig06::stage(),
+        figures::fig09::stage(),
         figures::fig12::stage(),
         figures::fig13::stage(),
         figures::fig14::stage(),

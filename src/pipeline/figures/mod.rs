@@ -5,6 +5,7 @@ pub mod fig03;
 pub mod fig04;
 pub mod fig05;
 pub mod fig06;
+pub mod fig09;
 pub mod fig12;
 pub mod fig13;
 pub mod fig14;
