@@ -78,8 +78,8 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     let bins: Vec<superjam::pipeline::figures::fig14::BinRow> =
         superjam::io_util::read_csv(&c.table("fig14")).unwrap();
     let mut k = String::from("family p w1 w2 z finite above infinite median\n");
-    for g in superjam::pipeline::figures::fig14::by_shape(&bins) {
-        let r = g[0];
+    for g in survey::groups(&bins) {
+        let r = &g[0];
         let mass: f64 = g.iter().map(|b| b.density * (b.bin_hi - b.bin_lo)).sum();
         // the densities integrate to the fraction of finite values inside the range
         let inside = (r.finite - r.above) as f64 / r.finite as f64;
@@ -93,8 +93,8 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     let modes: Vec<superjam::pipeline::figures::fig09::ModeRow> =
         superjam::io_util::read_csv(&c.table("fig9")).unwrap();
     let mut m = String::from("family p w1 w2 n_c n_c_iso n_q_perturbation n_q_rank modes\n");
-    for g in superjam::pipeline::figures::fig09::by_packing(&modes) {
-        let r = g[0];
+    for g in survey::groups(&modes) {
+        let r = &g[0];
         // the paper's claim, by both counts
         assert_eq!(
             r.n_contacts as i64,

@@ -155,6 +155,11 @@ impl Entry {
     pub fn name(&self) -> String {
         format!("({}, {}, {})", self.p, self.w1, self.w2)
     }
+
+    /// "superballs (1.5, 1, 1)": the family's legend label and the name.
+    pub fn label(&self) -> String {
+        format!("{} {}", self.family.label(), self.name())
+    }
 }
 
 fn entries(p: f64, pairs: &[(f64, f64)]) -> impl Iterator<Item = Entry> + '_ {

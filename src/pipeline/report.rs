@@ -404,7 +404,7 @@ fn fig13(ctx: &Context, w: &mut String) -> Result<()> {
 }
 
 fn fig9(ctx: &Context, w: &mut String) -> Result<()> {
-    use super::figures::fig09::{by_packing, label, ModeRow};
+    use super::figures::fig09::ModeRow;
     let rows: Vec<ModeRow> = read_csv(&ctx.table("fig9"))?;
     writeln!(w, "## Fig. 9: eigenvalues and translational fractions\n")?;
     writeln!(w, "![Fig. 9](../figures/fig9.png)\n")?;
@@ -414,12 +414,12 @@ fn fig9(ctx: &Context, w: &mut String) -> Result<()> {
     }
     writeln!(w, "| shape | φ | N_c | N_c^iso | N_q (a) ΔU(δ) | N_q (b) rank J | N_c = N_c^iso − N_q | regime 1: λ, mean T | regime 2 | regime 3 |")?;
     writeln!(w, "|---|---|---|---|---|---|---|---|---|---|")?;
-    for g in by_packing(&rows) {
-        let r = g[0];
+    for g in survey::groups(&rows) {
+        let r = &g[0];
         let nq = r.n_quartic_perturbation;
         let m = g.len();
         // m = d_f N′ − 3 non-trivial modes; regime 3 is the top 3N′ − 3 of them
-        let n_prime = (m + 3) / dof_of(r);
+        let n_prime = (m + 3) / r.entry().shape()?.dof();
         let n3 = (3 * n_prime).saturating_sub(3);
         let regime = |lo: usize, hi: usize| -> String {
             if hi <= lo {
@@ -432,7 +432,7 @@ fn fig9(ctx: &Context, w: &mut String) -> Result<()> {
         writeln!(
             w,
             "| {} | {:.4} | {} | {} | {nq} | {} | {} | {} | {} | {} |",
-            label(r),
+            r.entry().label(),
             r.phi,
             r.n_contacts,
             r.n_contacts_iso,
@@ -453,16 +453,11 @@ fn fig9(ctx: &Context, w: &mut String) -> Result<()> {
     Ok(())
 }
 
-/// d_f of a Fig. 9 row's shape (5 for spheroids, 3 for spheres, else 6).
-fn dof_of(r: &super::figures::fig09::ModeRow) -> usize {
-    crate::geometry::Shape::from_paper(r.p, r.w1, r.w2).map_or(6, |s| s.dof())
-}
-
 /// K_G below which a contact counts as flat in the Fig. 14 summary.
 pub const FLAT_K: f64 = 0.2;
 
 fn fig14(ctx: &Context, w: &mut String) -> Result<()> {
-    use super::figures::fig14::{by_shape, label, BinRow};
+    use super::figures::fig14::BinRow;
     let rows: Vec<BinRow> = read_csv(&ctx.table("fig14"))?;
     writeln!(w, "## Fig. 14: Gaussian curvature at contacts\n")?;
     writeln!(w, "![Fig. 14](../figures/fig14.png)\n")?;
@@ -479,8 +474,8 @@ fn fig14(ctx: &Context, w: &mut String) -> Result<()> {
         "| shape | z_J | median K_G | K_G < {FLAT_K} | K_G > 4 | infinite (edges, tips) |"
     )?;
     writeln!(w, "|---|---|---|---|---|---|")?;
-    for shape in by_shape(&rows) {
-        let r = shape[0];
+    for shape in survey::groups(&rows) {
+        let r = &shape[0];
         let total = (r.finite + r.infinite).max(1) as f64;
         let flat: f64 = shape
             .iter()
@@ -490,7 +485,7 @@ fn fig14(ctx: &Context, w: &mut String) -> Result<()> {
         writeln!(
             w,
             "| {} | {:.2} | {:.3} | {:.1}% | {:.1}% | {:.1}% |",
-            label(r).split(", z_J").next().unwrap_or(""),
+            super::catalogue::Entry::new(r.p, r.w1, r.w2).label(),
             r.z,
             r.median,
             100.0 * flat / total,

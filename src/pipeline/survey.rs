@@ -2,9 +2,10 @@
 //! packing (through the cache, so stages that ask for the same shapes share packings) and one
 //! table row of what was measured on it.
 
-use super::batch::{self, BatchReport};
+use super::batch;
 use super::catalogue::{Entry, Family};
-use super::stage::Context;
+use super::stage::{Computed, Context};
+use crate::io::Packing;
 use crate::protocol::compress::Protocol1Params;
 use crate::protocol::run::PackRequest;
 use anyhow::{anyhow, Result};
@@ -58,37 +59,87 @@ impl Row {
 
 /// The requests of a survey: every entry × the scale's seeds, in that order.
 pub fn requests(ctx: &Context, entries: &[Entry]) -> Result<Vec<PackRequest>> {
+    requests_with(ctx, entries, ctx.scale.seeds(), Protocol1Params::default())
+}
+
+/// Every entry × seeds `SEED`, …, `SEED + seeds − 1` at the scale's N, with `params`.
+pub fn requests_with(
+    ctx: &Context,
+    entries: &[Entry],
+    seeds: u64,
+    params: Protocol1Params,
+) -> Result<Vec<PackRequest>> {
     let mut out = Vec::new();
     for e in entries {
         let shape = e.shape()?;
-        for k in 0..ctx.scale.seeds() {
+        for k in 0..seeds {
             out.push(PackRequest {
                 shape: shape.spec(),
                 n: ctx.scale.n(),
                 seed: SEED + k,
-                params: Protocol1Params::default(),
+                params,
             });
         }
     }
     Ok(out)
 }
 
-/// Runs (or reads from the cache) the survey of `entries`. `None` when this is a shard and some
-/// packings belong to other shards (then no table can be written yet).
-pub fn run(
+/// The compute step of a stage that measures packings: answers `reqs` through the cache and,
+/// once every packing is there (a shard may leave some to others, and then no table is written),
+/// writes the rows `measure` makes of them (in request order) as `<name>.csv`.
+pub fn measure_table<R: Serialize>(
     ctx: &Context,
-    label: &str,
-    entries: &[Entry],
-) -> Result<(Option<Vec<Row>>, BatchReport)> {
-    let reqs = requests(ctx, entries)?;
-    let (packings, report) = batch::run(label, &reqs, &ctx.cache, ctx.shard, ctx.progress)?;
-    if packings.iter().any(Option::is_none) {
-        return Ok((None, report));
+    name: &str,
+    reqs: &[PackRequest],
+    measure: impl FnOnce(&[Packing]) -> Result<Vec<R>>,
+) -> Result<Computed> {
+    let (packings, report) = batch::run(name, reqs, &ctx.cache, ctx.shard, ctx.progress)?;
+    let mut tables = Vec::new();
+    if let Some(packings) = packings.into_iter().collect::<Option<Vec<Packing>>>() {
+        let path = ctx.table(name);
+        crate::io_util::write_csv(&path, &measure(&packings)?)?;
+        tables.push(path);
     }
+    Ok(Computed {
+        tables,
+        batch: Some(report),
+    })
+}
+
+/// A table row of one catalogue shape (p, w1, w2).
+pub trait OfShape {
+    fn shape_key(&self) -> (f64, f64, f64);
+}
+
+impl OfShape for Row {
+    fn shape_key(&self) -> (f64, f64, f64) {
+        (self.p, self.w1, self.w2)
+    }
+}
+
+/// The runs of consecutive rows of one shape, in table order.
+pub fn groups<T: OfShape>(rows: &[T]) -> Vec<&[T]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..=rows.len() {
+        if k == rows.len() || rows[k].shape_key() != rows[start].shape_key() {
+            out.push(&rows[start..k]);
+            start = k;
+        }
+    }
+    out
+}
+
+/// The survey rows of `packings`, answers to [`requests`] of `entries`.
+fn rows(
+    ctx: &Context,
+    entries: &[Entry],
+    reqs: &[PackRequest],
+    packings: &[Packing],
+) -> Result<Vec<Row>> {
     let seeds = ctx.scale.seeds() as usize;
     let mut rows = Vec::with_capacity(reqs.len());
-    for (k, packing) in packings.into_iter().enumerate() {
-        let packing = packing.expect("checked above");
+    for (k, packing) in packings.iter().enumerate() {
         let e = &entries[k / seeds];
         let shape = e.shape()?;
         let s = packing
@@ -98,7 +149,7 @@ pub fn run(
         let at = s.extra.get("at_u_tol");
         let at_f = |key: &str| at.and_then(|a| a[key].as_f64()).unwrap_or(f64::NAN);
         let num = |key: &str| s.extra.get(key).and_then(|v| v.as_u64()).unwrap_or(0) as usize;
-        let order = crate::analysis::order::packing_order(&packing).map_err(|err| {
+        let order = crate::analysis::order::packing_order(packing).map_err(|err| {
             anyhow!(
                 "order parameters of ({}, {}, {}) seed {}: {err}",
                 e.p,
@@ -137,7 +188,7 @@ pub fn run(
             c4_local: order.c4_local_mean,
         });
     }
-    Ok((Some(rows), report))
+    Ok(rows)
 }
 
 /// Mean and sample standard deviation (0 for one value).
@@ -174,50 +225,34 @@ pub fn seeds_per_shape(rows: &[Row]) -> usize {
 
 /// Groups rows by shape (consecutive rows of one shape) and averages.
 pub fn by_shape(rows: &[Row]) -> Vec<ShapeMean> {
-    let mut out: Vec<ShapeMean> = Vec::new();
-    let mut k = 0;
-    while k < rows.len() {
-        let r = &rows[k];
-        let group: Vec<&Row> = rows[k..]
-            .iter()
-            .take_while(|x| x.p == r.p && x.w1 == r.w1 && x.w2 == r.w2)
-            .collect();
-        let phis: Vec<f64> = group.iter().map(|x| x.phi).collect();
-        let zs: Vec<f64> = group.iter().map(|x| x.z).collect();
-        out.push(ShapeMean {
-            family: r.family(),
-            p: r.p,
-            w1: r.w1,
-            w2: r.w2,
-            asphericity: r.asphericity,
-            beta: r.beta,
-            dof: r.dof,
-            seeds: group.len(),
-            phi: mean_std(&phis),
-            z: mean_std(&zs),
-        });
-        k += group.len();
-    }
-    out
+    groups(rows)
+        .into_iter()
+        .map(|group| {
+            let r = &group[0];
+            let phis: Vec<f64> = group.iter().map(|x| x.phi).collect();
+            let zs: Vec<f64> = group.iter().map(|x| x.z).collect();
+            ShapeMean {
+                family: r.family(),
+                p: r.p,
+                w1: r.w1,
+                w2: r.w2,
+                asphericity: r.asphericity,
+                beta: r.beta,
+                dof: r.dof,
+                seeds: group.len(),
+                phi: mean_std(&phis),
+                z: mean_std(&zs),
+            }
+        })
+        .collect()
 }
 
 /// The compute step of a survey stage: runs the survey of `entries` and writes `<name>.csv`
 /// (unless a shard left packings to others).
-pub fn compute_table(
-    ctx: &Context,
-    name: &str,
-    entries: &[Entry],
-) -> Result<super::stage::Computed> {
-    let (rows, report) = run(ctx, name, entries)?;
-    let mut tables = Vec::new();
-    if let Some(rows) = rows {
-        let path = ctx.table(name);
-        crate::io_util::write_csv(&path, &rows)?;
-        tables.push(path);
-    }
-    Ok(super::stage::Computed {
-        tables,
-        batch: Some(report),
+pub fn compute_table(ctx: &Context, name: &str, entries: &[Entry]) -> Result<Computed> {
+    let reqs = requests(ctx, entries)?;
+    measure_table(ctx, name, &reqs, |packings| {
+        rows(ctx, entries, &reqs, packings)
     })
 }
 

@@ -6,15 +6,13 @@
 //! index is normalised by the d_f N′ − 3 non-trivial modes; the three translations are left out.
 
 use crate::analysis::report::{analyze, AnalyzeOptions};
-use crate::io_util::{read_csv, write_csv};
-use crate::pipeline::batch;
-use crate::pipeline::catalogue::{Entry, Family};
+use crate::io_util::read_csv;
+use crate::pipeline::catalogue::Entry;
 use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot::{self, err, Figure};
 use crate::protocol::compress::Protocol1Params;
-use crate::protocol::run::PackRequest;
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -87,31 +85,18 @@ pub struct ModeRow {
 
 fn compute(ctx: &Context) -> Result<Computed> {
     let entries = shapes(ctx.scale);
-    let reqs: Vec<PackRequest> = entries
-        .iter()
-        .map(|e| {
-            Ok(PackRequest {
-                shape: e.shape()?.spec(),
-                n: ctx.scale.n(),
-                seed: survey::SEED,
-                params: params(),
-            })
-        })
-        .collect::<Result<_>>()?;
-    let (packings, report) = batch::run("fig9", &reqs, &ctx.cache, ctx.shard, ctx.progress)?;
-    let mut tables = Vec::new();
-    if packings.iter().all(Option::is_some) {
+    let reqs = survey::requests_with(ctx, &entries, 1, params())?;
+    survey::measure_table(ctx, "fig9", &reqs, |packings| {
         let opts = AnalyzeOptions {
             modes: true,
             ..AnalyzeOptions::default()
         };
         let mut rows = Vec::new();
-        for ((e, req), p) in entries.iter().zip(&reqs).zip(packings.iter().flatten()) {
-            let a = analyze(p, &opts).map_err(|err| anyhow!("fig9 {:?}: {err}", e))?;
+        for ((e, req), p) in entries.iter().zip(&reqs).zip(packings) {
+            let a = analyze(p, &opts).map_err(|err| anyhow!("fig9 {}: {err}", e.label()))?;
             let r = &a.report;
-            let (nq_a, nq_b) = match (r.n_quartic_perturbation, r.n_quartic_rank) {
-                (Some(a), Some(b)) => (a, b),
-                _ => return Err(anyhow!("fig9 {e:?}: no quartic counts")),
+            let (Some(nq_a), Some(nq_b)) = (r.n_quartic_perturbation, r.n_quartic_rank) else {
+                return Err(anyhow!("fig9 {}: no quartic counts", e.label()));
             };
             let modes: Vec<_> = a.eigen.iter().filter(|m| !m.trivial).collect();
             let count = modes.len();
@@ -138,32 +123,21 @@ fn compute(ctx: &Context) -> Result<Computed> {
                 });
             }
         }
-        let path = ctx.table("fig9");
-        write_csv(&path, &rows)?;
-        tables.push(path);
-    }
-    Ok(Computed {
-        tables,
-        batch: Some(report),
+        Ok(rows)
     })
 }
 
-/// The rows of one packing each, in table order.
-pub fn by_packing(rows: &[ModeRow]) -> Vec<Vec<&ModeRow>> {
-    let mut out: Vec<Vec<&ModeRow>> = Vec::new();
-    for r in rows {
-        match out.last_mut() {
-            Some(g) if g[0].p == r.p && g[0].w1 == r.w1 && g[0].w2 == r.w2 => g.push(r),
-            _ => out.push(vec![r]),
-        }
+impl survey::OfShape for ModeRow {
+    fn shape_key(&self) -> (f64, f64, f64) {
+        (self.p, self.w1, self.w2)
     }
-    out
 }
 
-/// "superballs (1.5, 1, 1)" for the legend.
-pub fn label(r: &ModeRow) -> String {
-    let fam = Family::from_key(&r.family).map_or("?", |f| f.label());
-    format!("{fam} ({}, {}, {})", r.p, r.w1, r.w2)
+impl ModeRow {
+    /// The catalogue entry of the row's shape (its legend label: `entry().label()`).
+    pub fn entry(&self) -> Entry {
+        Entry::new(self.p, self.w1, self.w2)
+    }
 }
 
 /// λ below which a mode is drawn at the floor of panel (a): the finite-difference noise.
@@ -198,7 +172,7 @@ impl Figure for Fig9 {
         );
         let root = root.titled(&title, plot::text(20)).map_err(err)?;
         let panels = root.split_evenly((1, 2));
-        let groups = by_packing(&self.rows);
+        let groups = survey::groups(&self.rows);
         let y_max = self
             .rows
             .iter()
@@ -224,7 +198,7 @@ impl Figure for Fig9 {
         super::style::axes(&mut b, "i / (d_f N′ − 3)", "T_i")?;
         for (k, g) in groups.iter().enumerate() {
             let col = plot::color(k);
-            let name = label(g[0]);
+            let name = g[0].entry().label();
             a.draw_series(LineSeries::new(
                 g.iter().map(|r| (r.x, r.lambda.max(LAMBDA_FLOOR).log10())),
                 col.stroke_width(2),

@@ -217,25 +217,13 @@ impl Figure for Fig12 {
                 PathElement::new(seg, style)
             });
         }
-        for fam in Family::ALL {
-            let pts: Vec<&ShapeRow> = self
-                .shapes
-                .iter()
-                .filter(|s| Family::from_key(&s.family) == Some(fam))
-                .collect();
-            if pts.is_empty() {
-                continue;
-            }
-            let (mk, col) = style::marker(fam);
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|s| mk.element((s.asphericity, s.beta), 5.0, col)),
-                )
-                .map_err(err)?
-                .label(fam.label())
-                .legend(move |(x, y)| mk.element((x + 10, y), 5.0, col));
-        }
+        style::draw_families(
+            &mut chart,
+            &self.shapes,
+            |s| Family::from_key(&s.family),
+            |s| (s.asphericity, s.beta),
+            5.0,
+        )?;
         plot::legend(&mut chart, SeriesLabelPosition::LowerRight, 13)?;
         Ok(())
     }

@@ -5,9 +5,8 @@
 
 use crate::analysis::curvature::contact_curvatures;
 use crate::analysis::state::State;
-use crate::io_util::{read_csv, write_csv};
-use crate::pipeline::batch;
-use crate::pipeline::catalogue::{Entry, Family};
+use crate::io_util::read_csv;
+use crate::pipeline::catalogue::Entry;
 use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
@@ -84,16 +83,14 @@ pub struct BinRow {
 fn compute(ctx: &Context) -> Result<Computed> {
     let entries = shapes(ctx.scale);
     let reqs = survey::requests(ctx, &entries)?;
-    let (packings, report) = batch::run("fig14", &reqs, &ctx.cache, ctx.shard, ctx.progress)?;
-    let mut tables = Vec::new();
-    if packings.iter().all(Option::is_some) {
+    survey::measure_table(ctx, "fig14", &reqs, |packings| {
         let seeds = ctx.scale.seeds() as usize;
         let mut rows = Vec::new();
         for (e, group) in entries.iter().zip(packings.chunks(seeds)) {
             let shape = e.shape()?;
             let (mut k, mut infinite, mut z) = (Vec::new(), 0, 0.0);
-            for p in group.iter().flatten() {
-                let state = State::new(p).map_err(|err| anyhow!("fig14 ({e:?}): {err}"))?;
+            for p in group {
+                let state = State::new(p).map_err(|err| anyhow!("fig14 {}: {err}", e.label()))?;
                 z += state.network.z / group.len() as f64;
                 for c in contact_curvatures(&shape, &state.sub.orient, &state.sub_contacts) {
                     for v in [c.k_i, c.k_j] {
@@ -137,32 +134,19 @@ fn compute(ctx: &Context) -> Result<Computed> {
                 });
             }
         }
-        let path = ctx.table("fig14");
-        write_csv(&path, &rows)?;
-        tables.push(path);
-    }
-    Ok(Computed {
-        tables,
-        batch: Some(report),
+        Ok(rows)
     })
 }
 
-/// The rows of one shape each, in table order.
-pub fn by_shape(rows: &[BinRow]) -> Vec<Vec<&BinRow>> {
-    let mut out: Vec<Vec<&BinRow>> = Vec::new();
-    for r in rows {
-        match out.last_mut() {
-            Some(g) if g[0].p == r.p && g[0].w1 == r.w1 && g[0].w2 == r.w2 => g.push(r),
-            _ => out.push(vec![r]),
-        }
+impl survey::OfShape for BinRow {
+    fn shape_key(&self) -> (f64, f64, f64) {
+        (self.p, self.w1, self.w2)
     }
-    out
 }
 
-/// "p = 2 (0.7, 2.11), z_J = 8.5" for the legend.
+/// "superballs (1.5, 1, 1), z_J = 7.76" for the legend.
 pub fn label(r: &BinRow) -> String {
-    let fam = Family::from_key(&r.family).map_or("?", |f| f.label());
-    format!("{fam} ({}, {}, {}), z_J = {:.2}", r.p, r.w1, r.w2, r.z)
+    format!("{}, z_J = {:.2}", Entry::new(r.p, r.w1, r.w2).label(), r.z)
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
@@ -203,7 +187,7 @@ impl Figure for Fig14 {
             .build_cartesian_2d(0.0..K_MAX, 0.0..y_max)
             .map_err(err)?;
         super::style::axes(&mut chart, "scaled Gaussian curvature K_G", "P(K_G)")?;
-        for (k, shape) in by_shape(&self.rows).iter().enumerate() {
+        for (k, shape) in survey::groups(&self.rows).iter().enumerate() {
             let col = plot::color(k);
             let pts: Vec<(f64, f64)> = shape
                 .iter()
@@ -217,7 +201,7 @@ impl Figure for Fig14 {
             };
             series
                 .map_err(err)?
-                .label(label(shape[0]))
+                .label(label(&shape[0]))
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
                 });

@@ -2,7 +2,6 @@
 //! columns, one point per packing with its family's symbol.
 
 use super::style;
-use crate::pipeline::catalogue::Family;
 use crate::pipeline::stage::Context;
 use crate::pipeline::survey::{self, Row};
 use crate::plot::{self, err, Figure};
@@ -86,21 +85,13 @@ impl Figure for Scatter {
                 let hi = xr.1.min(yr.1);
                 style::dashed(&mut chart, vec![(0.0, 0.0), (hi, hi)], BLACK, 6)?;
             }
-            for fam in Family::ALL {
-                let pts: Vec<&Row> = self.rows.iter().filter(|r| r.family() == fam).collect();
-                if pts.is_empty() {
-                    continue;
-                }
-                let (mk, col) = style::marker(fam);
-                chart
-                    .draw_series(
-                        pts.iter()
-                            .map(|r| mk.element(((p.x)(r), (p.y)(r)), style::R, col)),
-                    )
-                    .map_err(err)?
-                    .label(fam.label())
-                    .legend(move |(px, py)| mk.element((px + 10, py), style::R, col));
-            }
+            style::draw_families(
+                &mut chart,
+                &self.rows,
+                |r| Some(r.family()),
+                |r| ((p.x)(r), (p.y)(r)),
+                style::R,
+            )?;
             plot::legend(&mut chart, p.legend.clone(), 13)?;
         }
         Ok(())

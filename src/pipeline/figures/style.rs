@@ -64,8 +64,37 @@ where
         .map_err(err)
 }
 
+/// Draws `items` at `at` with the symbol of their family (`None`: not drawn), one series and one
+/// legend entry per family present, in the order of [`Family::ALL`].
+pub fn draw_families<'a, DB, CT, T>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    items: &[T],
+    family: impl Fn(&T) -> Option<Family>,
+    at: impl Fn(&T) -> (f64, f64),
+    radius: f64,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    CT: plotters::coord::CoordTranslate<From = (f64, f64)>,
+{
+    for fam in Family::ALL {
+        let pts: Vec<&T> = items.iter().filter(|t| family(t) == Some(fam)).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let (mk, col) = marker(fam);
+        chart
+            .draw_series(pts.iter().map(|t| mk.element(at(t), radius, col)))
+            .map_err(err)?
+            .label(fam.label())
+            .legend(move |(px, py)| mk.element((px + 10, py), radius, col));
+    }
+    Ok(())
+}
+
 /// Draws each shape's mean ± standard deviation over seeds (`y` picks φ or z) at `x`, with the
-/// family's symbol; one legend entry per family present.
+/// family's symbol (error bars first, markers over them); one legend entry per family present.
 pub fn draw_means<'a, DB: DrawingBackend + 'a>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     means: &[ShapeMean],
@@ -75,25 +104,13 @@ pub fn draw_means<'a, DB: DrawingBackend + 'a>(
 where
     DB::ErrorType: 'static,
 {
-    for fam in Family::ALL {
-        let pts: Vec<&ShapeMean> = means.iter().filter(|m| m.family == fam).collect();
-        if pts.is_empty() {
-            continue;
-        }
-        let (mk, col) = marker(fam);
-        chart
-            .draw_series(pts.iter().filter(|m| m.seeds > 1).map(|m| {
-                let (v, s) = y(m);
-                error_bar(x(m), v - s, v + s, col)
-            }))
-            .map_err(err)?;
-        chart
-            .draw_series(pts.iter().map(|m| mk.element((x(m), y(m).0), R, col)))
-            .map_err(err)?
-            .label(fam.label())
-            .legend(move |(px, py)| mk.element((px + 10, py), R, col));
-    }
-    Ok(())
+    chart
+        .draw_series(means.iter().filter(|m| m.seeds > 1).map(|m| {
+            let (v, s) = y(m);
+            error_bar(x(m), v - s, v + s, marker(m.family).1)
+        }))
+        .map_err(err)?;
+    draw_families(chart, means, |m| Some(m.family), |m| (x(m), y(m).0), R)
 }
 
 /// A vertical error bar from `lo` to `hi` at `x` (a plain line: no centre mark under the
