@@ -5,6 +5,7 @@ use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
 use superjam::protocol::compress::Protocol1Params;
 use superjam::protocol::run::{cache_key, pack, pack_cached, PackRequest};
+use superjam::protocol::search::SearchMethod;
 
 fn req(spec: ShapeSpec, n: usize, seed: u64) -> PackRequest {
     PackRequest {
@@ -61,12 +62,13 @@ fn assert_onset_energy(s: &superjam::io::packing::Summary) {
     );
 }
 
-/// Seed 17 at N = 400 is a known case (before the count certificate it ended with
-/// N_c = N_c^iso − 1, forces balanced to ~1e-7 by rounding, no state of self-stress): the
-/// bisection must meet such stalled hypostatic states, reject them, and still end isostatic.
+/// Seed 14 at N = 400 meets stalled hypostatic states on its way to onset (force-balanced with
+/// N_c < N_c^iso, forces balanced to ~1e-7 by rounding, no state of self-stress; seed 17 did
+/// before the secant search took another path): the search must reject them and still end
+/// isostatic.
 #[test]
 fn stalled_hypostatic_sphere_states_are_rejected() {
-    let p = pack(&req(sphere(), 400, 17), |_| {}).unwrap();
+    let p = pack(&req(sphere(), 400, 14), |_| {}).unwrap();
     let s = p.summary.as_ref().unwrap();
     assert!(
         s.extra["rejected_hypostatic"].as_u64().unwrap() > 0,
@@ -75,6 +77,42 @@ fn stalled_hypostatic_sphere_states_are_rejected() {
     assert_eq!(s.n_contacts, 3 * (400 - s.n_rattlers) - 2, "{s:?}");
     assert!(s.confirmed);
     assert_onset_energy(s);
+}
+
+/// The secant search and plain bisection end on packings of the same kind: isostatic sphere
+/// packings at onset, φ_J within the seed-to-seed scatter at this N (sd ≈ 0.01 at N = 64), and
+/// the secant spends fewer energy evaluations over the seeds (it needs fewer minimisations of
+/// jammed states, the expensive ones).
+#[test]
+fn secant_and_bisection_find_the_same_kind_of_packing() {
+    let mut evals = [0usize; 2];
+    for seed in 1..=3 {
+        let mut phis = vec![];
+        for (k, search) in [SearchMethod::Secant, SearchMethod::Bisection]
+            .into_iter()
+            .enumerate()
+        {
+            let mut r = req(sphere(), 64, seed);
+            r.params.search = search;
+            let p = pack(&r, |_| {}).unwrap();
+            let s = p.summary.as_ref().unwrap();
+            assert_eq!(
+                s.n_contacts,
+                3 * (64 - s.n_rattlers) - 2,
+                "{search:?} seed {seed}"
+            );
+            assert!(s.confirmed);
+            phis.push(s.phi);
+            evals[k] += s.energy_evaluations;
+        }
+        assert!((phis[0] - phis[1]).abs() < 0.01, "seed {seed}: {phis:?}");
+    }
+    assert!(
+        evals[0] < evals[1],
+        "secant {} vs bisection {}",
+        evals[0],
+        evals[1]
+    );
 }
 
 /// Same packing, bit for bit, with 1 and 2 threads.

@@ -6,6 +6,7 @@ use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, LbfgsParams, Method};
 use crate::protocol::compress::Protocol1Params;
 use crate::protocol::run::{pack_cached, PackRequest};
+use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -27,6 +28,12 @@ pub enum Format {
 pub enum MinimizerArg {
     Lbfgs,
     Fire,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SearchArg {
+    Secant,
+    Bisection,
 }
 
 #[derive(Debug, Args)]
@@ -67,13 +74,17 @@ pub struct PackArgs {
     /// Energy tolerance per particle U_tol.
     #[arg(long, default_value_t = 1e-10)]
     u_tol: f64,
-    /// Energy per particle at which the contact network is measured: the bisection goes on from
+    /// Energy per particle at which the contact network is measured: the search goes on from
     /// the U_tol packing to onset (finite pressure adds contacts); equal to --u-tol to stop there.
     #[arg(long, default_value_t = 1e-16)]
     onset_u_tol: f64,
     /// Force-balance threshold Δ.
     #[arg(long, default_value_t = 1e-4)]
     force_balance: f64,
+    /// How the bracket around onset is narrowed: a secant step on √(U/N) safeguarded by
+    /// bisection, or plain bisection.
+    #[arg(long, value_enum, default_value_t = SearchArg::Secant)]
+    search: SearchArg,
     /// Main minimiser (the other one confirms).
     #[arg(long, value_enum, default_value_t = MinimizerArg::Lbfgs)]
     minimizer: MinimizerArg,
@@ -145,6 +156,10 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         u_tol: args.u_tol,
         onset_u_tol: args.onset_u_tol,
         force_balance_tol: args.force_balance,
+        search: match args.search {
+            SearchArg::Secant => SearchMethod::Secant,
+            SearchArg::Bisection => SearchMethod::Bisection,
+        },
         minimizer: match args.minimizer {
             MinimizerArg::Lbfgs => Method::Lbfgs(LbfgsParams::default()),
             MinimizerArg::Fire => Method::Fire(FireParams::default()),
@@ -206,12 +221,17 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                     .summary
                     .as_ref()
                     .expect("packings from pack() carry a summary");
-                let rejected = s.extra.get("rejected_hypostatic").and_then(|v| v.as_u64());
+                let count = |key: &str, what: &str| match s.extra.get(key).and_then(|v| v.as_u64())
+                {
+                    Some(k) if k > 0 => format!(", {k} {what}"),
+                    _ => String::new(),
+                };
                 eprintln!(
                     "seed {seed}: φ_J = {:.5}, z = {:.4}, N_c = {} (iso {}), N_r = {}, U/N = {:.3e}, confirmed = {}{}, {:.1} s{}",
                     s.phi, s.z, s.n_contacts, s.extra.get("n_contacts_iso").map_or("?".into(), |v| v.to_string()),
                     s.n_rattlers, s.u_per_particle, s.confirmed,
-                    match rejected { Some(k) if k > 0 => format!(", {k} stalled hypostatic states rejected"), _ => String::new() },
+                    count("rejected_hypostatic", "stalled hypostatic states rejected")
+                        + &count("branch_restarts", "searches restarted on a new branch"),
                     s.wall_s, if cached { " (cached)" } else { "" }
                 );
                 if args.json {

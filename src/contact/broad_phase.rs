@@ -187,7 +187,13 @@ impl NeighborList {
             .zip(&self.ref_centers)
             .zip(orient.iter().zip(&self.ref_orient))
             .any(|((x, x0), (q, q0))| {
-                (x - x0).norm() + self.radius * q.angle_to(q0) > 0.5 * self.skin
+                let dx = (x - x0).norm();
+                // the rotation angle is θ = 4 asin(d/2) ≤ π d, d = min |q ∓ q0|: the exact
+                // angle (an atan2) only when the cheap bound cannot decide
+                let (a, b) = (q.quaternion().coords, q0.quaternion().coords);
+                let d = (a - b).norm().min((a + b).norm());
+                dx + self.radius * std::f64::consts::PI * d > 0.5 * self.skin
+                    && dx + self.radius * q.angle_to(q0) > 0.5 * self.skin
             })
     }
 

@@ -54,32 +54,25 @@ pub struct System {
     skin: f64,
     list: Option<NeighborList>,
     warm: Vec<Option<WarmStart>>,
-    /// Reused buffers (no allocation per evaluation).
+    /// Reused buffers (no allocation per evaluation): poses, and per chunk of the pair list
+    /// the overlapping pairs it found, in list order.
     poses: Vec<Pose>,
-    evals: Vec<PairEval>,
+    chunks: Vec<Chunk>,
+    /// The overlapping pairs of the last evaluation, in list order.
+    found: Vec<PairContact>,
 }
 
-/// One pair's outcome in an evaluation.
-#[derive(Clone, Debug)]
-struct PairEval {
-    contact: Option<PairContact>,
-    warm: Option<WarmStart>,
-    solved: bool,
-    fallback: bool,
+/// Pairs per chunk of the parallel pair loop. The results do not depend on it: every pair is
+/// solved independently and the chunks are joined in list order.
+const CHUNK: usize = 256;
+
+/// One chunk's outcome in an evaluation.
+#[derive(Clone, Debug, Default)]
+struct Chunk {
+    contacts: Vec<PairContact>,
+    solves: u64,
+    fallbacks: u64,
     error: Option<ContactError>,
-}
-
-impl PairEval {
-    /// A pair proven apart without a solve; its warm start is kept.
-    fn skipped(warm: Option<WarmStart>) -> PairEval {
-        PairEval {
-            contact: None,
-            warm,
-            solved: false,
-            fallback: false,
-            error: None,
-        }
-    }
 }
 
 impl System {
@@ -102,7 +95,8 @@ impl System {
             list: None,
             warm: vec![],
             poses: vec![],
-            evals: vec![],
+            chunks: vec![],
+            found: vec![],
         }
     }
 
@@ -142,6 +136,34 @@ impl System {
     pub fn rescale_box(&mut self, length: f64) -> Result<(), crate::geometry::BoxError> {
         self.pbc = self.pbc.rescaled_positions(length, &mut self.centers)?;
         Ok(())
+    }
+
+    /// The configuration a fraction `t` of the way from `self` to `other` (t outside [0, 1]
+    /// extrapolates), for a predictor step along a branch of packings: centres linear in
+    /// box-scaled coordinates (minimum image), orientations along the geodesic
+    /// q(t) = (q_b q_a⁻¹)^t q_a, the box side linear in t. Everything else (settings, counters,
+    /// neighbour list, warm starts) is `self`'s.
+    pub fn towards(&self, other: &System, t: f64) -> Result<System, crate::geometry::BoxError> {
+        let (la, lb) = (self.pbc.length(), other.pbc.length());
+        let length = la + t * (lb - la);
+        let mut out = self.clone();
+        out.pbc = PeriodicBox::new(length)?;
+        for (k, c) in out.centers.iter_mut().enumerate() {
+            let (ua, ub) = (self.centers[k] / la, other.centers[k] / lb);
+            let d = ub - ua;
+            let d = d - d.map(f64::round);
+            *c = (ua + d * t) * length;
+        }
+        if self.coords_per_particle() == 6 {
+            for (k, q) in out.orient.iter_mut().enumerate() {
+                let rel = other.orient[k] * self.orient[k].inverse();
+                let mut r =
+                    UnitQuaternion::from_scaled_axis(rel.scaled_axis() * t) * self.orient[k];
+                r.renormalize();
+                *q = r;
+            }
+        }
+        Ok(out)
     }
 
     /// Wraps the centres into the box (the neighbour list is rebuilt at the next evaluation).
@@ -210,75 +232,88 @@ impl System {
         );
         let poses = &self.poses;
         let centers = &self.centers;
-        list.pairs
-            .par_iter()
-            .zip(self.warm.par_iter())
-            .map(|(p, w)| {
-                let (i, j) = (p.i as usize, p.j as usize);
-                let cj = centers[j] + p.offset(l);
-                let r = centers[i] - cj;
-                // bounding spheres, then (except for spheres, where they are exact) the boxes
-                if r.norm() >= reach
-                    || (!sphere
-                        && !obb_overlap(
-                            &half,
-                            poses[i].rotation(),
-                            &half,
-                            poses[j].rotation(),
-                            &(-r),
-                        ))
-                {
-                    return PairEval::skipped(*w);
+        // Solves one pair, updating its warm start in place; an overlapping pair goes to `out`.
+        let solve = |p: &PairImage,
+                     w: &mut Option<WarmStart>,
+                     out: &mut Chunk|
+         -> Result<(), ContactError> {
+            let (i, j) = (p.i as usize, p.j as usize);
+            let cj = centers[j] + p.offset(l);
+            let r = centers[i] - cj;
+            // bounding spheres, then (except for spheres, where they are exact) the boxes
+            if r.norm() >= reach
+                || (!sphere
+                    && !obb_overlap(
+                        &half,
+                        poses[i].rotation(),
+                        &half,
+                        poses[j].rotation(),
+                        &(-r),
+                    ))
+            {
+                return Ok(());
+            }
+            let pi = poses[i];
+            let pj = poses[j].with_center(cj);
+            // exact skip: a pair that was apart and whose previous normal still proves it
+            // apart (η ≥ 1) needs no solve; pairs in contact go straight to the solver
+            if let Some(ws) = w {
+                if !sphere && ws.eta >= 1.0 && certainly_apart(shape, &pi, shape, &pj, &ws.normal) {
+                    return Ok(());
                 }
-                let pi = poses[i];
-                let pj = poses[j].with_center(cj);
-                // exact skip: a pair that was apart and whose previous normal still proves it
-                // apart (η ≥ 1) needs no solve; pairs in contact go straight to the solver
-                if let Some(ws) = w {
-                    if !sphere
-                        && ws.eta >= 1.0
-                        && certainly_apart(shape, &pi, shape, &pj, &ws.normal)
-                    {
-                        return PairEval::skipped(*w);
-                    }
-                }
-                match contact(shape, &pi, shape, &pj, settings, w.as_ref()) {
-                    Err(e) => PairEval {
-                        contact: None,
-                        warm: None,
-                        solved: true,
-                        fallback: false,
-                        error: Some(e),
-                    },
-                    Ok(c) => {
-                        let warm = Some(c.warm_start(&cj));
-                        let fallback = c.diagnostics.fallbacks > 0;
-                        let contact = (c.eta < 1.0).then(|| PairContact {
-                            pair: *p,
-                            eta: c.eta,
-                            r,
-                            interaction: interaction(&c, &pi.center, &pj.center),
-                            point: c.point,
-                            normal: c.normal,
-                        });
-                        PairEval {
-                            contact,
-                            warm,
-                            solved: true,
-                            fallback,
-                            error: None,
-                        }
-                    }
-                }
-            })
-            .collect_into_vec(&mut self.evals);
-        for (k, e) in self.evals.iter().enumerate() {
-            if let Some(err) = &e.error {
+            }
+            out.solves += 1;
+            let c = contact(shape, &pi, shape, &pj, settings, w.as_ref()).inspect_err(|_| {
+                *w = None;
+            })?;
+            *w = Some(c.warm_start(&cj));
+            out.fallbacks += (c.diagnostics.fallbacks > 0) as u64;
+            if c.eta < 1.0 {
+                out.contacts.push(PairContact {
+                    pair: *p,
+                    eta: c.eta,
+                    r,
+                    interaction: interaction(&c, &pi.center, &pj.center),
+                    point: c.point,
+                    normal: c.normal,
+                });
+            }
+            Ok(())
+        };
+        let run = |(pairs, warm): (&[PairImage], &mut [Option<WarmStart>]), out: &mut Chunk| {
+            out.contacts.clear();
+            out.solves = 0;
+            out.fallbacks = 0;
+            out.error = pairs
+                .iter()
+                .zip(warm.iter_mut())
+                .try_for_each(|(p, w)| solve(p, w, out))
+                .err();
+        };
+        let n_chunks = list.pairs.len().div_ceil(CHUNK);
+        self.chunks.resize_with(n_chunks, Chunk::default);
+        if rayon::current_num_threads() > 1 {
+            list.pairs
+                .par_chunks(CHUNK)
+                .zip(self.warm.par_chunks_mut(CHUNK))
+                .zip(self.chunks.par_iter_mut())
+                .for_each(|(job, out)| run(job, out));
+        } else {
+            // one thread: a plain loop (rayon's hand-off costs ~50 µs per evaluation)
+            list.pairs
+                .chunks(CHUNK)
+                .zip(self.warm.chunks_mut(CHUNK))
+                .zip(self.chunks.iter_mut())
+                .for_each(|(job, out)| run(job, out));
+        }
+        self.found.clear();
+        for c in &self.chunks {
+            self.counters.solves += c.solves;
+            self.counters.fallbacks += c.fallbacks;
+            if let Some(err) = &c.error {
                 return Err(err.clone());
             }
-            self.warm[k] = e.warm;
-            self.counters.solves += e.solved as u64;
-            self.counters.fallbacks += e.fallback as u64;
+            self.found.extend_from_slice(&c.contacts);
         }
         Ok(())
     }
@@ -286,12 +321,12 @@ impl System {
     /// Solves every candidate pair; returns the overlapping ones in list order.
     pub fn contacts(&mut self) -> Result<Vec<PairContact>, ContactError> {
         self.solve_pairs()?;
-        Ok(self.evals.iter().filter_map(|e| e.contact).collect())
+        Ok(self.found.clone())
     }
 
     /// The overlapping pairs found by the last evaluation (no new solve), in list order.
-    pub fn last_contacts(&self) -> Vec<PairContact> {
-        self.evals.iter().filter_map(|e| e.contact).collect()
+    pub fn last_contacts(&self) -> &[PairContact] {
+        &self.found
     }
 
     /// Total energy and its gradient in tangent coordinates (length `n · coords_per_particle`).
@@ -307,7 +342,7 @@ impl System {
         grad.iter_mut().for_each(|g| *g = 0.0);
         let mut u = 0.0;
         let il = 1.0 / self.rot_length;
-        for c in self.evals.iter().filter_map(|e| e.contact.as_ref()) {
+        for c in &self.found {
             let it = &c.interaction;
             u += it.energy;
             let (i, j) = (c.pair.i as usize, c.pair.j as usize);
@@ -327,12 +362,7 @@ impl System {
     pub fn energy(&mut self) -> Result<f64, ContactError> {
         self.solve_pairs()?;
         self.counters.evaluations += 1;
-        Ok(self
-            .evals
-            .iter()
-            .filter_map(|e| e.contact.as_ref())
-            .map(|c| c.interaction.energy)
-            .sum())
+        Ok(self.found.iter().map(|c| c.interaction.energy).sum())
     }
 
     /// Pressure from the virial, P = (1/3V) Σ_{pairs} r_ij · F_i (repulsive contacts: P > 0).

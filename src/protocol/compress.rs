@@ -4,14 +4,15 @@
 //! After each change of the packing fraction the energy is minimised until either the overlaps
 //! are gone, U/N < U_tol (unjammed), or the packing is in force balance,
 //! ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩ < Δ with U/N > U_tol (jammed). Compression continues by Δφ while the
-//! packing is unjammed; once it jams, φ is bisected (the step halves at every change of direction,
-//! decompressing jammed and compressing unjammed states) until the first jammed packing with
-//! U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
+//! packing is unjammed; once it jams, onset is bracketed between the last unjammed and the
+//! jammed packing and the bracket is narrowed (`search`: bisection, or by default a safeguarded
+//! secant on √(U/N)), each new φ minimised from the current state, until the first jammed
+//! packing with U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
 //! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). The
-//! bisection therefore continues to a second, much smaller target `onset_u_tol` (default 1e-16)
+//! search therefore continues to a second, much smaller target `onset_u_tol` (default 1e-16)
 //! and the contact network is measured there; the state at U_tol is reported beside it.
 //!
 //! A stalled minimiser looks jammed (physics.md): force balance is tested on the actual gradient,
@@ -28,10 +29,21 @@
 //! Conversely, a certified sphere packing with exactly N_c = N_c^iso below U_tol already has the
 //! onset network: its unique state of self-stress is positive, so as the pressure goes to zero
 //! every force shrinks in proportion and no contact opens before φ_J (and decompression closes
-//! no gap). For spheres the bisection therefore stops there instead of going on to
-//! `onset_u_tol`; φ then differs from φ_J by O(√(U/N)), far below the seed scatter.
+//! no gap). For spheres the search therefore stops there instead of going on to
+//! `onset_u_tol`; φ then differs from φ_J by O(√(U/N)), far below the seed scatter. It descends
+//! towards onset by factors of 100 in U/N: a deep jump lands on the stalled states above, whose
+//! minimisations are the most expensive of all.
+//!
+//! The bracket can close on a jammed end outside the target window: a branch of jammed packings
+//! may unjam discontinuously on decompression (a contact opens and the network loses its
+//! rigidity at finite pressure), or the jammed end may belong to another history than the
+//! unjammed one (a packing decompressed and recompressed past it without jamming). The search
+//! then starts again from the last unjammed packing, compressing by Δφ
+//! (`Jammed::branch_restarts`, at most `MAX_RESTARTS`, after which the closest jammed packing is
+//! returned and its U/N shows that the window was missed).
 
 use super::objective::EnergyObjective;
+use super::search::{s_target, Bracket, SearchMethod};
 use crate::contact::ContactError;
 use crate::energy::{force_balance, network, Network, System};
 use crate::minimize::{FireParams, Method, Minimizer, Norm, StopCriteria, StopReason};
@@ -47,10 +59,13 @@ pub struct Protocol1Params {
     pub fast_delta_phi: f64,
     /// Energy tolerance per particle U_tol (units of ε). Default 1e-10 (paper).
     pub u_tol: f64,
-    /// Energy per particle of the reported onset packing: the bisection goes on from the U_tol
+    /// Energy per particle of the reported onset packing: the search goes on from the U_tol
     /// packing to the first jammed packing with `onset_u_tol` < U/N < 2 `onset_u_tol`. Default
     /// 1e-16; equal to `u_tol` to stop at the paper's packing.
     pub onset_u_tol: f64,
+    /// How the bracket around onset is narrowed. Default: the safeguarded secant.
+    #[serde(default)]
+    pub search: SearchMethod,
     /// Force-balance threshold Δ on ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩. Default 1e-4 (paper).
     pub force_balance_tol: f64,
     /// Packing fraction of the initial dilute state. Default 0.1.
@@ -76,6 +91,7 @@ impl Default for Protocol1Params {
             fast_delta_phi: 1e-2,
             u_tol: 1e-10,
             onset_u_tol: 1e-16,
+            search: SearchMethod::default(),
             force_balance_tol: 1e-4,
             phi_init: 0.1,
             minimizer: Method::default(),
@@ -99,8 +115,6 @@ pub enum ProtocolError {
         u_per_particle: f64,
         balance: f64,
     },
-    #[error("φ bisected to rounding at φ = {0:.9} without a certified jammed packing")]
-    NoJammedState(f64),
     #[error("no jamming onset within {0} compression steps")]
     TooManySteps(usize),
     #[error("invalid protocol parameters: {0}")]
@@ -123,6 +137,7 @@ pub struct Progress {
     pub step: usize,
     pub phi: f64,
     pub u_per_particle: f64,
+    /// The compression step before onset is bracketed, the bracket's width after.
     pub delta_phi: f64,
     pub jammed: bool,
     /// Energy evaluations of this step's minimisation.
@@ -132,7 +147,7 @@ pub struct Progress {
     pub n_contacts_iso: usize,
 }
 
-/// The first jammed packing at U_tol < U/N < 2 U_tol (the paper's), before the bisection goes on
+/// The first jammed packing at U_tol < U/N < 2 U_tol (the paper's), before the search goes on
 /// to the onset packing.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AtUTol {
@@ -147,7 +162,7 @@ pub struct AtUTol {
 /// The jammed packing and its measurements.
 #[derive(Clone, Debug)]
 pub struct Jammed {
-    /// The paper's packing at U/N ≈ U_tol, if the bisection went on past it.
+    /// The paper's packing at U/N ≈ U_tol, if the search went on past it.
     pub at_u_tol: Option<AtUTol>,
     pub system: System,
     pub phi: f64,
@@ -161,6 +176,23 @@ pub struct Jammed {
     pub energy_evaluations: u64,
     /// Force-balanced sphere states with N_c < N_c^iso met on the way, treated as unjammed.
     pub rejected_hypostatic: usize,
+    /// Searches started again because the bracket closed on a jammed end outside the window.
+    pub branch_restarts: usize,
+    /// The onset search ended early on a minimisation that neither minimiser resolved; the
+    /// packing is the certified one closest to onset met before.
+    pub unresolved_onset: bool,
+}
+
+/// Restarts of the search (`Jammed::branch_restarts`) before it settles for the closest jammed
+/// packing it has.
+const MAX_RESTARTS: usize = 4;
+
+/// Exceptional events of the search, reported with the packing.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tally {
+    rejected_hypostatic: usize,
+    branch_restarts: usize,
+    unresolved_onset: bool,
 }
 
 /// The isostatic count certificate: for d_f = 3 (spheres, no quartic modes) a rigid network has
@@ -189,7 +221,7 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
     for round in 0..=ROUNDS {
         let u = system.energy_grad(&mut grad)?;
         let contacts = system.last_contacts();
-        let balance = force_balance(&grad, k, &contacts);
+        let balance = force_balance(&grad, k, contacts);
         if u / n < params.u_tol {
             return Ok(Relaxed {
                 u_per_particle: u / n,
@@ -216,8 +248,11 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
                 balance,
             });
         }
-        // A max-abs gradient of Δ f̄ / (2√k) per coordinate bounds every particle's net force by
-        // Δ f̄ / 2; the margin absorbs the change of f̄ during the run.
+        // An RMS gradient t = Δ f̄ / (2√k) over the n·k coordinates bounds the mean net force
+        // over the m particles with contacts by √(n/m)·√k·t ≈ Δ f̄ / 2 (Cauchy–Schwarz); the
+        // margin absorbs the change of f̄ during the run and a few contact-free particles. (A
+        // max-abs test would bound every particle, which the paper's mean criterion does not ask,
+        // at several times the iterations near onset.) The criterion itself is re-checked above.
         let mean_f = contacts
             .iter()
             .map(|c| c.interaction.force_i.norm())
@@ -226,7 +261,7 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
         let stop = StopCriteria {
             value_tol: Some(n * params.u_tol),
             grad_tol: 0.5 * params.force_balance_tol * mean_f / (k as f64).sqrt(),
-            grad_norm: Norm::MaxAbs,
+            grad_norm: Norm::Rms,
             max_iterations: params.max_iterations,
             ..StopCriteria::default()
         };
@@ -272,26 +307,41 @@ pub fn jam(
     let mut phi = system.phi();
     let mut step = params.fast_delta_phi;
     let mut fast = params.fast_delta_phi > params.delta_phi;
-    let mut direction = 1.0;
     let mut last_unjammed = system.clone();
+    let mut last_unjammed_u = 0.0;
+    // onset bracketed between an unjammed and a jammed packing (after the first jammed state)
+    let mut bracket: Option<Bracket<System>> = None;
     // the energy target: U_tol first, then onset_u_tol
     let mut target = *params;
     let mut at_u_tol = None;
-    let mut rejected = 0;
-    // the last certified jammed packing of the current target: returned if the step runs out
-    let mut last_jammed: Option<System> = None;
-    let done = |system: System, at_u_tol: Option<AtUTol>, steps: usize, rejected: usize| {
-        finish(system, params, at_u_tol, steps, start_evals, rejected)
+    let mut tally = Tally::default();
+    let done = |system: System, at_u_tol: Option<AtUTol>, steps: usize, tally: Tally| {
+        finish(system, params, at_u_tol, steps, start_evals, tally)
     };
     for k in 0..params.max_steps {
-        let mut r = relax(&mut system, &target)?;
+        let mut r = match relax(&mut system, &target) {
+            Ok(r) => r,
+            Err(ProtocolError::Unresolved { .. }) if at_u_tol.is_some() => {
+                // Past the paper's packing, near U/N ~ onset_u_tol, neither minimiser reached
+                // force balance or U/N < onset_u_tol: end with the certified jammed packing
+                // closest to onset (counted, `Jammed::unresolved_onset`).
+                let b = bracket.as_ref().expect("the onset phase has a bracket");
+                let mut best = b.lowest_jammed().clone();
+                best.counters = system.counters;
+                tally.unresolved_onset = true;
+                return done(best, at_u_tol, k + 1, tally);
+            }
+            Err(e) => return Err(e),
+        };
         let dof = system.shape.dof();
         let mut net = None;
         if r.jammed {
-            let nw = network(system.n(), dof, &system.last_contacts());
+            let nw = network(system.n(), dof, system.last_contacts());
             if !rigid_by_count(&nw, dof) {
+                // unjammed in exact arithmetic, whatever its energy: a lower bound of onset
                 r.jammed = false;
-                rejected += 1;
+                r.u_per_particle = 0.0;
+                tally.rejected_hypostatic += 1;
             } else {
                 net = Some(nw);
             }
@@ -300,7 +350,7 @@ pub fn jam(
             step: k,
             phi,
             u_per_particle: r.u_per_particle,
-            delta_phi: step,
+            delta_phi: bracket.as_ref().map_or(step, Bracket::width),
             jammed: r.jammed,
             evaluations: r.evaluations,
             n_contacts: net.as_ref().map_or(0, |n| n.n_contacts),
@@ -309,21 +359,17 @@ pub fn jam(
         let onset_network = net.as_ref().is_some_and(|n| onset_network_by_count(n, dof));
         if r.jammed && fast {
             // overshot during the fast phase: back to the last unjammed packing, fine steps
-            system = last_unjammed.clone();
+            restore(&mut system, &last_unjammed);
             phi = system.phi();
             fast = false;
             step = params.delta_phi;
-            direction = 1.0;
             phi += step;
             set_phi(&mut system, phi);
             continue;
         }
-        if r.jammed && at_u_tol.is_some() && onset_network {
-            return done(system, at_u_tol, k + 1, rejected);
-        }
         if r.jammed && r.u_per_particle < 2.0 * target.u_tol {
             if target.u_tol > params.onset_u_tol {
-                // the paper's packing: record it, then bisect on towards onset
+                // the paper's packing: record it, then search on towards onset
                 let net = net
                     .as_ref()
                     .expect("a certified jammed state has its network");
@@ -336,35 +382,92 @@ pub fn jam(
                     z: net.z,
                 });
                 target.u_tol = params.onset_u_tol;
+                if let Some(b) = bracket.as_mut() {
+                    b.retarget(target.u_tol);
+                }
                 if onset_network {
-                    return done(system, at_u_tol, k + 1, rejected);
+                    return done(system, at_u_tol, k + 1, tally);
                 }
             } else {
-                return done(system, at_u_tol, k + 1, rejected);
+                return done(system, at_u_tol, k + 1, tally);
+            }
+        } else if r.jammed && at_u_tol.is_some() && onset_network {
+            return done(system, at_u_tol, k + 1, tally);
+        }
+        let s = r.u_per_particle.sqrt();
+        let b = match bracket.as_mut() {
+            None if !r.jammed => {
+                last_unjammed = system.clone();
+                last_unjammed_u = r.u_per_particle;
+                phi += step;
+                set_phi(&mut system, phi);
+                continue;
+            }
+            None => bracket.insert(Bracket::new(
+                params.search,
+                target.u_tol,
+                (last_unjammed.phi(), last_unjammed_u),
+                (phi, s),
+                system.clone(),
+            )),
+            Some(b) => {
+                if r.jammed {
+                    b.record_jammed(phi, s, system.clone());
+                } else {
+                    b.record_unjammed(phi, r.u_per_particle);
+                    last_unjammed = system.clone();
+                    last_unjammed_u = r.u_per_particle;
+                }
+                b
+            }
+        };
+        if b.width() < 1e-12 * phi {
+            let lowest_u = b.lowest_s().powi(2);
+            if lowest_u >= 2.0 * target.u_tol && tally.branch_restarts < MAX_RESTARTS {
+                // The bracket closed on a jammed end outside the window: that branch unjams
+                // discontinuously, or belongs to another history than the unjammed end
+                // (module docs). Start again from the last unjammed packing, compressing by Δφ.
+                restore(&mut system, &last_unjammed);
+                bracket = None;
+                target = *params;
+                at_u_tol = None;
+                tally.branch_restarts += 1;
+                phi = system.phi() + params.delta_phi;
+                set_phi(&mut system, phi);
+                continue;
+            }
+            // φ is resolved to rounding: the certified jammed packing closest to onset
+            let mut best = b.lowest_jammed().clone();
+            best.counters = system.counters;
+            return done(best, at_u_tol, k + 1, tally);
+        }
+        let aim = if dof == 3 && at_u_tol.is_some() {
+            // spheres: the count certificate usually ends the search far above onset_u_tol, and
+            // a deep jump lands on marginal, stalled states (module docs): descend by factors
+            // of 100 in U/N
+            s_target(target.u_tol).max(0.1 * b.lowest_s())
+        } else {
+            s_target(target.u_tol)
+        };
+        phi = b.next(aim);
+        set_phi(&mut system, phi);
+        if let Some((a, c, t)) = b.predictor(phi) {
+            // start from the branch's extrapolation, not an affine rescaling (module docs)
+            if let Ok(mut start) = a.towards(c, t) {
+                if start.rescale_box(system.pbc.length()).is_ok() {
+                    restore(&mut system, &start);
+                }
             }
         }
-        if r.jammed {
-            last_jammed = Some(system.clone());
-        } else {
-            last_unjammed = system.clone();
-        }
-        let new_direction = if r.jammed { -1.0 } else { 1.0 };
-        if new_direction != direction {
-            // bracketed: bisect
-            step *= 0.5;
-            direction = new_direction;
-        }
-        if step < 1e-12 * phi {
-            // φ is resolved to rounding: the closest certified jammed packing
-            let Some(best) = last_jammed.take() else {
-                return Err(ProtocolError::NoJammedState(system.phi()));
-            };
-            return done(best, at_u_tol, k + 1, rejected);
-        }
-        phi += direction * step;
-        set_phi(&mut system, phi);
     }
     Err(ProtocolError::TooManySteps(params.max_steps))
+}
+
+/// Replaces the configuration by `from`'s, keeping the work counters.
+fn restore(system: &mut System, from: &System) {
+    let counters = system.counters;
+    *system = from.clone();
+    system.counters = counters;
 }
 
 /// Measures the jammed packing and confirms it with the second minimiser.
@@ -374,7 +477,7 @@ fn finish(
     at_u_tol: Option<AtUTol>,
     steps: usize,
     start_evals: u64,
-    rejected_hypostatic: usize,
+    tally: Tally,
 ) -> Result<Jammed, ProtocolError> {
     let n = system.n() as f64;
     let k = system.coords_per_particle();
@@ -395,19 +498,21 @@ fn finish(
     }
     let u1 = report.value;
     let confirmed = u1 >= u0 * (1.0 - params.confirm_tol) && u1 / n > params.onset_u_tol;
-    let net = network(system.n(), system.shape.dof(), &contacts);
-    let pressure = System::pressure(&contacts, system.pbc.volume());
+    let net = network(system.n(), system.shape.dof(), contacts);
+    let pressure = System::pressure(contacts, system.pbc.volume());
     Ok(Jammed {
         at_u_tol,
         phi: system.phi(),
         u_per_particle: u0 / n,
         pressure,
-        force_balance: force_balance(&grad, k, &contacts),
+        force_balance: force_balance(&grad, k, contacts),
         network: net,
         confirmed,
         steps,
         energy_evaluations: system.counters.evaluations - start_evals,
-        rejected_hypostatic,
+        rejected_hypostatic: tally.rejected_hypostatic,
+        branch_restarts: tally.branch_restarts,
+        unresolved_onset: tally.unresolved_onset,
         system,
     })
 }

@@ -55,6 +55,8 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
     extra.insert("force_balance".into(), j.force_balance.into());
     extra.insert("compression_steps".into(), j.steps.into());
     extra.insert("rejected_hypostatic".into(), j.rejected_hypostatic.into());
+    extra.insert("branch_restarts".into(), j.branch_restarts.into());
+    extra.insert("unresolved_onset".into(), j.unresolved_onset.into());
     extra.insert(
         "contact_fallbacks".into(),
         j.system.counters.fallbacks.into(),
