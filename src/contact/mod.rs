@@ -207,6 +207,18 @@ pub(crate) fn extrapolate(mut phi: impl FnMut(f64) -> f64, v1: f64) -> f64 {
     best
 }
 
+/// Two spheres of radii `ri`, `rj` centred at `ci`, `cj`: the closed form, straight in the lab
+/// frame (no poses, no pair frame, no rotations).
+#[inline]
+pub fn contact_spheres(
+    ri: f64,
+    ci: &Vector3<f64>,
+    rj: f64,
+    cj: &Vector3<f64>,
+) -> Result<Contact, ContactError> {
+    sphere::solve_lab(ri, ci, rj, cj)
+}
+
 /// η, X*, n for particles i and j (same p). `warm` is a previous solution of this pair.
 /// Dispatches to the cheapest method the pair allows, falling back to the other formulation.
 pub fn contact(
@@ -219,8 +231,7 @@ pub fn contact(
 ) -> Result<Contact, ContactError> {
     let p = shape_i.p();
     if settings.special_cases && shape_i.is_sphere() && shape_j.is_sphere() {
-        // closed form, straight in the lab frame (no pair frame, no rotations)
-        return sphere::solve_lab(
+        return contact_spheres(
             shape_i.axes().x,
             &pose_i.center,
             shape_j.axes().x,

@@ -9,7 +9,9 @@
 //! q ← exp(θ/2) ⊗ q. The gradient is ∂U/∂r = −F and ∂U/∂ξ = −τ/ℓ.
 
 use crate::contact::broad_phase::{obb_overlap, NeighborList, PairImage};
-use crate::contact::{certainly_apart, contact, ContactError, SolverSettings, WarmStart};
+use crate::contact::{
+    certainly_apart, contact, contact_spheres, ContactError, SolverSettings, WarmStart,
+};
 use crate::energy::pair::{interaction, Interaction};
 use crate::geometry::{PeriodicBox, Pose, Shape};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -223,13 +225,17 @@ impl System {
         let half = shape.axes();
         let reach = 2.0 * shape.bounding_radius();
         let sphere = shape.is_sphere();
+        let closed_sphere = sphere && settings.special_cases;
+        let radius = half.x;
         self.poses.clear();
-        self.poses.extend(
-            self.centers
-                .iter()
-                .zip(&self.orient)
-                .map(|(c, q)| Pose::new(*c, *q)),
-        );
+        if !closed_sphere {
+            self.poses.extend(
+                self.centers
+                    .iter()
+                    .zip(&self.orient)
+                    .map(|(c, q)| Pose::new(*c, *q)),
+            );
+        }
         let poses = &self.poses;
         let centers = &self.centers;
         // Solves one pair, updating its warm start in place; an overlapping pair goes to `out`.
@@ -253,27 +259,35 @@ impl System {
             {
                 return Ok(());
             }
-            let pi = poses[i];
-            let pj = poses[j].with_center(cj);
-            // exact skip: a pair that was apart and whose previous normal still proves it
-            // apart (η ≥ 1) needs no solve; pairs in contact go straight to the solver
-            if let Some(ws) = w {
-                if !sphere && ws.eta >= 1.0 && certainly_apart(shape, &pi, shape, &pj, &ws.normal) {
-                    return Ok(());
+            let c = if closed_sphere {
+                // from the centres alone: no poses, and no warm start to keep
+                contact_spheres(radius, &centers[i], radius, &cj)
+            } else {
+                let pj = poses[j].with_center(cj);
+                // exact skip: a pair that was apart and whose previous normal still proves it
+                // apart (η ≥ 1) needs no solve; pairs in contact go straight to the solver
+                if let Some(ws) = w {
+                    if !sphere
+                        && ws.eta >= 1.0
+                        && certainly_apart(shape, &poses[i], shape, &pj, &ws.normal)
+                    {
+                        return Ok(());
+                    }
                 }
-            }
+                contact(shape, &poses[i], shape, &pj, settings, w.as_ref())
+            };
             out.solves += 1;
-            let c = contact(shape, &pi, shape, &pj, settings, w.as_ref()).inspect_err(|_| {
-                *w = None;
-            })?;
-            *w = Some(c.warm_start(&cj));
+            let c = c.inspect_err(|_| *w = None)?;
+            if !closed_sphere {
+                *w = Some(c.warm_start(&cj));
+            }
             out.fallbacks += (c.diagnostics.fallbacks > 0) as u64;
             if c.eta < 1.0 {
                 out.contacts.push(PairContact {
                     pair: *p,
                     eta: c.eta,
                     r,
-                    interaction: interaction(&c, &pi.center, &pj.center),
+                    interaction: interaction(&c, &centers[i], &cj),
                     point: c.point,
                     normal: c.normal,
                 });

@@ -334,8 +334,25 @@ impl<'a> Monitor<'a> {
     }
 }
 
+/// aᵀb with eight partial sums (a fixed order, so the same bits every time): a single running
+/// sum is bound by the latency of one addition per element, eight independent ones vectorise.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    assert_eq!(a.len(), b.len(), "dot of vectors of different lengths");
+    const LANES: usize = 8;
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    let mut acc = [0.0; LANES];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..LANES {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    acc.iter().sum::<f64>() + tail
 }
 
 fn all_finite(value: f64, grad: &[f64]) -> bool {
@@ -345,6 +362,25 @@ fn all_finite(value: f64, grad: &[f64]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The eight-lane dot product equals the plain sum to rounding (≤ n ε Σ|a_i b_i|), for
+    /// lengths with and without a remainder, and exactly on integers.
+    #[test]
+    fn dot_matches_the_plain_sum() {
+        for n in [0, 1, 7, 8, 9, 100, 1203] {
+            let a: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64 - 5.0) * 0.3).collect();
+            let b: Vec<f64> = (0..n).map(|i| ((i * 13 % 7) as f64 - 3.0) / 7.0).collect();
+            let plain: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            let bound: f64 = a.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum();
+            assert!(
+                (dot(&a, &b) - plain).abs() <= n as f64 * f64::EPSILON * bound,
+                "n = {n}"
+            );
+            let ia: Vec<f64> = (0..n).map(|i| (i % 5) as f64).collect();
+            let exact: f64 = ia.iter().map(|x| x * x).sum();
+            assert_eq!(dot(&ia, &ia), exact);
+        }
+    }
 
     #[test]
     fn norms() {
