@@ -176,6 +176,18 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         ProgressStyle::with_template("{prefix} {spinner} step {pos} {msg} [{elapsed_precise}]")
             .expect("static template");
     let seeds: Vec<u64> = (args.seed..args.seed + args.seeds).collect();
+    // the whole batch: seeds done, rate and ETA (each seed's own line has no known length)
+    let total = (seeds.len() > 1).then(|| {
+        multi.add(
+            ProgressBar::new(seeds.len() as u64).with_style(
+                ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {pos}/{len} seeds  {per_sec}  ETA {eta}",
+                )
+                .expect("static template")
+                .progress_chars("=> "),
+            ),
+        )
+    });
     let results: Vec<Result<(u64, Packing, bool)>> = seeds
         .par_iter()
         .map(|&seed| {
@@ -209,9 +221,15 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             } else {
                 "done".to_string()
             });
+            if let Some(t) = &total {
+                t.inc(1);
+            }
             Ok((seed, p, cached))
         })
         .collect();
+    if let Some(t) = total {
+        t.finish();
+    }
     let many = args.seeds > 1;
     let mut failed = 0;
     for r in results {
