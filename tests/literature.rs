@@ -41,7 +41,7 @@ fn spheres_at_n400_match_random_close_packing() {
     assert!((mean - 0.64).abs() <= 0.01, "φ_J = {mean} ({phis:?})");
 }
 
-fn table(name: &str) -> Vec<survey::ShapeMean> {
+fn rows(name: &str) -> Vec<Row> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("data")
         .join(format!("{name}.csv"));
@@ -51,7 +51,11 @@ fn table(name: &str) -> Vec<survey::ShapeMean> {
             .all(|r| r.scale == "quick" || r.scale == "paper"),
         "{name}.csv is not at quick or paper scale"
     );
-    survey::by_shape(&rows)
+    rows
+}
+
+fn table(name: &str) -> Vec<survey::ShapeMean> {
+    survey::by_shape(&rows(name))
 }
 
 fn get(t: &[survey::ShapeMean], p: f64, w1: f64, w2: f64) -> &survey::ShapeMean {
@@ -64,11 +68,21 @@ fn get(t: &[survey::ShapeMean], p: f64, w1: f64, w2: f64) -> &survey::ShapeMean 
 /// gives σ ≈ 0.005 for the difference; 0.01 is two of those.
 const DPHI: f64 = 0.01;
 
+/// C4 above which a superball packing counts as cubatically ordered, not maximally random: the
+/// isotropic baseline at N = 128 is 0.05 ± 0.01, and disordered Protocol 1 packings stay below
+/// about 0.45 (report, Fig. 4).
+const ORDERED_C4: f64 = 0.6;
+
 /// Jiao et al.: φ_MRJ of superballs rises away from p = 1 on both sides (slopes 0.229 for
 /// p → 1⁺, −0.113 for p → 1⁻), and z plateaus near 8.15 for p ≥ 1.4 (hypostatic, 2 d_f = 12).
+/// The plateau is a property of their MRJ (disordered) packings, so z is compared only where
+/// ours are disordered: at N = 128 the p = 3 superballs order cubatically (C4 ≈ 0.8–0.9, the
+/// rise of C4 with p of Fig. 4), and an ordered packing is not an MRJ one. p = 1.5 and 2 must
+/// be compared.
 #[test]
 fn superballs_follow_jiao_et_al() {
-    let t = table("fig3");
+    let all = rows("fig3");
+    let t = survey::by_shape(&all);
     let sphere = get(&t, 1.0, 1.0, 1.0).phi.0;
     for p in [0.75, 0.85, 1.25, 1.5, 2.0, 3.0] {
         let m = get(&t, p, 1.0, 1.0);
@@ -79,11 +93,25 @@ fn superballs_follow_jiao_et_al() {
             m.phi.0
         );
     }
+    let mut compared = vec![];
     for p in [1.5, 2.0, 3.0] {
+        let c4: Vec<f64> = all
+            .iter()
+            .filter(|r| r.p == p && r.w1 == 1.0 && r.w2 == 1.0)
+            .map(|r| r.c4)
+            .collect();
+        if c4.iter().sum::<f64>() / c4.len() as f64 > ORDERED_C4 {
+            continue;
+        }
         let z = get(&t, p, 1.0, 1.0).z.0;
         // 8.15 at N ≈ 10³; ±0.6 covers N = 128 and two seeds (σ_z ≈ 0.2 per seed)
         assert!((z - 8.15).abs() < 0.6, "p = {p}: z = {z}");
+        compared.push(p);
     }
+    assert!(
+        compared.starts_with(&[1.5, 2.0]),
+        "disordered p = 1.5 and 2 expected, compared {compared:?}"
+    );
 }
 
 /// Donev et al.: φ_J of spheroids rises linearly from the sphere (a cusp), and z approaches,
