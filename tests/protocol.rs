@@ -183,3 +183,49 @@ fn cache_hits_invalidates_detects_corruption_and_resumes() {
         .collect();
     assert_eq!(batch, vec![true, false, false]);
 }
+
+/// The predictor's line through two packings (`System::towards`): t = 0 and t = 1 give the
+/// endpoints (centres to rounding of the box-unit round trip, orientations up to sign), t = 0.5
+/// the midpoint of the centres and the half rotation, and a box-crossing pair stays on its image.
+#[test]
+fn towards_interpolates_between_two_packings() {
+    use nalgebra::{UnitQuaternion, Vector3};
+    use superjam::geometry::random_orientation;
+    use superjam::protocol::init::random_dilute;
+    let shape = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap();
+    let a = random_dilute(&shape, 16, 0.1, 3).unwrap();
+    let mut b = a.clone();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);
+    for (c, q) in b.centers.iter_mut().zip(b.orient.iter_mut()) {
+        *c += Vector3::new(0.01, -0.02, 0.03);
+        *q = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.2)) * *q;
+    }
+    b.orient[0] = random_orientation(&mut rng);
+    let l = a.pbc.length();
+    let tol = 64.0 * f64::EPSILON * l;
+    let at = |t: f64| a.towards(&b, t).unwrap();
+    for (k, (s, e)) in [(0.0, &a), (1.0, &b)].into_iter().enumerate() {
+        let s = at(s);
+        for i in 0..16 {
+            assert!(
+                (s.centers[i] - e.centers[i]).norm() < tol,
+                "end {k}, particle {i}"
+            );
+            assert!(
+                s.orient[i].angle_to(&e.orient[i]) < 1e-12,
+                "end {k}, particle {i}"
+            );
+        }
+    }
+    let m = at(0.5);
+    for i in 1..16 {
+        let mid = (a.centers[i] + b.centers[i]) * 0.5;
+        assert!((m.centers[i] - mid).norm() < tol);
+        assert!((m.orient[i].angle_to(&a.orient[i]) - 0.1).abs() < 1e-12);
+    }
+    // a particle that crossed the box between the two keeps a's image
+    let mut c = b.clone();
+    c.centers[1] += Vector3::new(l, 0.0, 0.0);
+    let m = a.towards(&c, 0.5).unwrap();
+    assert!((m.centers[1] - (a.centers[1] + b.centers[1]) * 0.5).norm() < tol);
+}
