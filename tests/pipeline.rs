@@ -158,24 +158,37 @@ fn shards_merged_equal_one_whole_run() {
     let whole_table = table(&w);
 
     let parts = tempfile::tempdir().unwrap();
+    let reqs = survey::requests(&w, &superjam::pipeline::catalogue::smoke()).unwrap();
     let mut computed = 0;
+    let mut filled = vec![];
     for k in 1..=2 {
         let mut c = ctx(&parts.path().join(format!("shard{k}")), Scale::Smoke);
-        c.shard = Some(format!("{k}/2").parse::<Shard>().unwrap());
+        let shard = format!("{k}/2").parse::<Shard>().unwrap();
+        // the split follows the cache keys, which change with the engine version: count the
+        // shard's own requests rather than assume both shards get some
+        let owned = reqs
+            .iter()
+            .filter(|r| shard.owns(&superjam::protocol::run::cache_key(r).unwrap()))
+            .count();
+        c.shard = Some(shard);
         let done = (fig5.compute)(&c).unwrap();
         let b = done.batch.unwrap();
         computed += b.computed;
-        assert!(b.skipped > 0, "shard {k} computed everything");
-        assert!(done.tables.is_empty(), "a partial shard wrote a table");
+        assert_eq!(
+            (b.computed, b.skipped),
+            (owned, reqs.len() - owned),
+            "shard {k}"
+        );
+        if owned < reqs.len() {
+            assert!(done.tables.is_empty(), "a partial shard wrote a table");
+        }
+        if owned > 0 {
+            filled.push(k);
+        }
     }
-    assert_eq!(
-        computed,
-        survey::requests(&w, &superjam::pipeline::catalogue::smoke())
-            .unwrap()
-            .len()
-    );
+    assert_eq!(computed, reqs.len());
     let merged = ctx(&parts.path().join("merged"), Scale::Smoke);
-    for k in 1..=2 {
+    for k in filled {
         let src = superjam::io::Cache::new(parts.path().join(format!("shard{k}/data/cache")));
         let s = merged.cache.merge_from(&src).unwrap();
         assert_eq!((s.conflicts, s.corrupt), (0, 0));

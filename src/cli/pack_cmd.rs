@@ -74,10 +74,15 @@ pub struct PackArgs {
     /// Energy tolerance per particle U_tol.
     #[arg(long, default_value_t = 1e-10)]
     u_tol: f64,
-    /// Energy per particle at which the contact network is measured: the search goes on from
-    /// the U_tol packing to onset (finite pressure adds contacts); equal to --u-tol to stop there.
+    /// Energy per particle at which a sphere packing's contact network is measured: the search
+    /// goes on from the U_tol packing to onset (finite pressure adds contacts); equal to --u-tol
+    /// to stop there.
     #[arg(long, default_value_t = 1e-16)]
     onset_u_tol: f64,
+    /// Go on to --onset-u-tol for every shape; by default other shapes than spheres report the
+    /// paper's packing at U_tol.
+    #[arg(long)]
+    onset_all_shapes: bool,
     /// Force-balance threshold Δ.
     #[arg(long, default_value_t = 1e-4)]
     force_balance: f64,
@@ -155,6 +160,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         fast_delta_phi: args.fast_delta_phi,
         u_tol: args.u_tol,
         onset_u_tol: args.onset_u_tol,
+        onset_all_shapes: args.onset_all_shapes,
         force_balance_tol: args.force_balance,
         search: match args.search {
             SearchArg::Secant => SearchMethod::Secant,

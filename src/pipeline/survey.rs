@@ -28,7 +28,8 @@ pub struct Row {
     pub dof: usize,
     pub n: usize,
     pub seed: u64,
-    /// φ_J of the onset packing.
+    /// φ_J of the reported packing (the sphere onset packing, the paper's packing at U_tol
+    /// for other shapes: `protocol::compress`).
     pub phi: f64,
     pub z: f64,
     pub n_contacts: usize,
@@ -42,7 +43,7 @@ pub struct Row {
     pub z_u_tol: f64,
     pub wall_s: f64,
     pub energy_evaluations: usize,
-    /// Orientational order of the onset packing (section 2.4): nematic S2, standard cubatic C4,
+    /// Orientational order of the reported packing (section 2.4): nematic S2, standard cubatic C4,
     /// the paper's literal C4, and the means of the local S2 and C4 (Appendix B).
     pub s2: f64,
     pub c4: f64,

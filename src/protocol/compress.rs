@@ -11,9 +11,14 @@
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
-//! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). The
-//! search therefore continues to a second, much smaller target `onset_u_tol` (default 1e-16)
-//! and the contact network is measured there; the state at U_tol is reported beside it.
+//! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). For
+//! spheres the search therefore continues to a second, much smaller target `onset_u_tol`
+//! (default 1e-16) and the contact network is measured there; the state at U_tol is reported
+//! beside it. Other shapes report the paper's packing at U_tol, as the paper does: there the
+//! descent changed z by 0.005 ± 0.010 (about one contact in 2000) and φ by 1e-5, far below the
+//! seed scatter (quick fig5 tables, 62 packings), at up to half of the packing's energy
+//! evaluations, because near onset the quartic modes' stiffness vanishes with the pressure
+//! (prolate w = 1.5, N = 400, seed 1: 61k of 113k). `onset_all_shapes` asks for it anyway.
 //!
 //! A stalled minimiser looks jammed (physics.md): force balance is tested on the actual gradient,
 //! a stalled L-BFGS hands over to FIRE, and the final packing is confirmed by a second minimiser
@@ -59,10 +64,15 @@ pub struct Protocol1Params {
     pub fast_delta_phi: f64,
     /// Energy tolerance per particle U_tol (units of ε). Default 1e-10 (paper).
     pub u_tol: f64,
-    /// Energy per particle of the reported onset packing: the search goes on from the U_tol
-    /// packing to the first jammed packing with `onset_u_tol` < U/N < 2 `onset_u_tol`. Default
-    /// 1e-16; equal to `u_tol` to stop at the paper's packing.
+    /// Energy per particle of the reported sphere onset packing: the search goes on from the
+    /// U_tol packing to the first jammed packing with `onset_u_tol` < U/N < 2 `onset_u_tol`, or
+    /// to the first certified isostatic one (module docs). Default 1e-16; equal to `u_tol` to
+    /// stop at the paper's packing.
     pub onset_u_tol: f64,
+    /// Descend to `onset_u_tol` for every shape, not only spheres. Default false: other shapes
+    /// report the paper's packing at U_tol (module docs).
+    #[serde(default)]
+    pub onset_all_shapes: bool,
     /// How the bracket around onset is narrowed. Default: the safeguarded secant.
     #[serde(default)]
     pub search: SearchMethod,
@@ -91,6 +101,7 @@ impl Default for Protocol1Params {
             fast_delta_phi: 1e-2,
             u_tol: 1e-10,
             onset_u_tol: 1e-16,
+            onset_all_shapes: false,
             search: SearchMethod::default(),
             force_balance_tol: 1e-4,
             phi_init: 0.1,
@@ -162,7 +173,8 @@ pub struct AtUTol {
 /// The jammed packing and its measurements.
 #[derive(Clone, Debug)]
 pub struct Jammed {
-    /// The paper's packing at U/N ≈ U_tol, if the search went on past it.
+    /// The paper's packing at U/N ≈ U_tol: the reported packing itself, unless the search went
+    /// on towards onset.
     pub at_u_tol: Option<AtUTol>,
     pub system: System,
     pub phi: f64,
@@ -326,10 +338,9 @@ pub fn jam(
                 // force balance or U/N < onset_u_tol: end with the certified jammed packing
                 // closest to onset (counted, `Jammed::unresolved_onset`).
                 let b = bracket.as_ref().expect("the onset phase has a bracket");
-                let mut best = b.lowest_jammed().clone();
-                best.counters = system.counters;
+                restore(&mut system, b.lowest_jammed().clone());
                 tally.unresolved_onset = true;
-                return done(best, at_u_tol, k + 1, tally);
+                return done(system, at_u_tol, k + 1, tally);
             }
             Err(e) => return Err(e),
         };
@@ -359,7 +370,7 @@ pub fn jam(
         let onset_network = net.as_ref().is_some_and(|n| onset_network_by_count(n, dof));
         if r.jammed && fast {
             // overshot during the fast phase: back to the last unjammed packing, fine steps
-            restore(&mut system, &last_unjammed);
+            restore(&mut system, last_unjammed.clone());
             phi = system.phi();
             fast = false;
             step = params.delta_phi;
@@ -368,28 +379,27 @@ pub fn jam(
             continue;
         }
         if r.jammed && r.u_per_particle < 2.0 * target.u_tol {
-            if target.u_tol > params.onset_u_tol {
-                // the paper's packing: record it, then search on towards onset
-                let net = net
-                    .as_ref()
-                    .expect("a certified jammed state has its network");
-                at_u_tol = Some(AtUTol {
-                    phi: system.phi(),
-                    u_per_particle: r.u_per_particle,
-                    n_contacts: net.n_contacts,
-                    n_rattlers: net.n_rattlers,
-                    n_contacts_iso: net.n_contacts_iso,
-                    z: net.z,
-                });
-                target.u_tol = params.onset_u_tol;
-                if let Some(b) = bracket.as_mut() {
-                    b.retarget(target.u_tol);
-                }
-                if onset_network {
-                    return done(system, at_u_tol, k + 1, tally);
-                }
-            } else {
+            let net = net
+                .as_ref()
+                .expect("a certified jammed state has its network");
+            // the paper's packing: recorded, then (spheres) the search goes on towards onset
+            at_u_tol.get_or_insert_with(|| AtUTol {
+                phi: system.phi(),
+                u_per_particle: r.u_per_particle,
+                n_contacts: net.n_contacts,
+                n_rattlers: net.n_rattlers,
+                n_contacts_iso: net.n_contacts_iso,
+                z: net.z,
+            });
+            let descend = target.u_tol > params.onset_u_tol
+                && (dof == 3 || params.onset_all_shapes)
+                && !onset_network;
+            if !descend {
                 return done(system, at_u_tol, k + 1, tally);
+            }
+            target.u_tol = params.onset_u_tol;
+            if let Some(b) = bracket.as_mut() {
+                b.retarget(target.u_tol);
             }
         } else if r.jammed && at_u_tol.is_some() && onset_network {
             return done(system, at_u_tol, k + 1, tally);
@@ -427,7 +437,7 @@ pub fn jam(
                 // The bracket closed on a jammed end outside the window: that branch unjams
                 // discontinuously, or belongs to another history than the unjammed end
                 // (module docs). Start again from the last unjammed packing, compressing by Δφ.
-                restore(&mut system, &last_unjammed);
+                restore(&mut system, last_unjammed.clone());
                 bracket = None;
                 target = *params;
                 at_u_tol = None;
@@ -437,9 +447,8 @@ pub fn jam(
                 continue;
             }
             // φ is resolved to rounding: the certified jammed packing closest to onset
-            let mut best = b.lowest_jammed().clone();
-            best.counters = system.counters;
-            return done(best, at_u_tol, k + 1, tally);
+            restore(&mut system, b.lowest_jammed().clone());
+            return done(system, at_u_tol, k + 1, tally);
         }
         let aim = if dof == 3 && at_u_tol.is_some() {
             // spheres: the count certificate usually ends the search far above onset_u_tol, and
@@ -455,7 +464,7 @@ pub fn jam(
             // start from the branch's extrapolation, not an affine rescaling (module docs)
             if let Ok(mut start) = a.towards(c, t) {
                 if start.rescale_box(system.pbc.length()).is_ok() {
-                    restore(&mut system, &start);
+                    restore(&mut system, start);
                 }
             }
         }
@@ -464,9 +473,9 @@ pub fn jam(
 }
 
 /// Replaces the configuration by `from`'s, keeping the work counters.
-fn restore(system: &mut System, from: &System) {
+fn restore(system: &mut System, from: System) {
     let counters = system.counters;
-    *system = from.clone();
+    *system = from;
     system.counters = counters;
 }
 

@@ -8,7 +8,9 @@
 //!
 //! - [`SearchMethod::Bisection`]: the midpoint of the bracket, one bit per minimisation.
 //! - [`SearchMethod::Secant`] (default): a secant step on s through the two jammed packings
-//!   closest to onset, aimed at the middle of the s window, taken only inside the bracket and
+//!   closest to onset, aimed at the middle of the s window, taken only inside the bracket (and
+//!   at least `MARGIN` of its width from either end: an unjammed end met just below the target is
+//!   a minimisation that crawled there, and another one beside it would crawl too), and
 //!   replaced by a bisection step when it falls outside or when three steps have not halved the
 //!   bracket (rearrangements make s(φ) non-linear or discontinuous). The bracket therefore
 //!   shrinks at least as fast as a bisection every few steps; when s is linear, the first secant
@@ -35,6 +37,9 @@ pub enum SearchMethod {
     #[default]
     Secant,
 }
+
+/// Least distance of a secant step from either end of the bracket, as a fraction of its width.
+const MARGIN: f64 = 0.05;
 
 /// The bracket [lo, hi] around jamming onset and the packings met inside it, the jammed ones
 /// with a payload `T` (the protocol's packing).
@@ -160,7 +165,13 @@ impl<T> Bracket<T> {
                 if self.stagnant() {
                     return mid;
                 }
-                secant.filter(|&phi| phi > lo).unwrap_or(mid)
+                // a secant step lands at least MARGIN of the width inside the bracket: onset
+                // within a hair of the unjammed end means that end crawled to just below the
+                // target, and a second minimisation there would only do the same
+                let m = MARGIN * (self.hi - lo);
+                secant
+                    .filter(|&phi| phi > lo)
+                    .map_or(mid, |phi| phi.clamp(lo + m, self.hi - m))
             }
         }
     }
@@ -258,6 +269,25 @@ mod tests {
     /// A packing unjammed for U_tol may be jammed for a smaller target: after retargeting, the
     /// bracket has no lower bound until it meets a packing below the new target, and it steps
     /// down from hi by doubling steps to find one.
+    #[test]
+    fn secant_steps_keep_a_margin_from_the_ends() {
+        // s linear, reaching the target 1e-7 above the unjammed end at 0.7092: the secant aims
+        // at the end, the step lands MARGIN inside
+        let st = s_target(1e-10);
+        let s = |phi: f64| st + 1.1 * (phi - 0.7092001);
+        let mut b = Bracket::new(
+            SearchMethod::Secant,
+            1e-10,
+            (0.7092, 9.99e-11),
+            (0.7095, s(0.7095)),
+            (),
+        );
+        b.record_jammed(0.7094, s(0.7094), ());
+        let w = b.width();
+        let next = b.next(st);
+        assert!((next - (0.7092 + MARGIN * w)).abs() < 1e-12, "{next}");
+    }
+
     #[test]
     fn retargeting_drops_lower_bounds_above_the_new_target() {
         let mut b = Bracket::new(SearchMethod::Secant, 1e-10, (0.60, 5e-11), (0.61, 1e-5), ());
