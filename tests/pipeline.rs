@@ -141,7 +141,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     }
 }
 
-/// Two shards run into separate caches and merged give the same table as one whole run, and
+/// Shards run into separate caches and merged give the same table as one whole run, and
 /// the merged cache answers every request (nothing is computed again).
 #[test]
 fn shards_merged_equal_one_whole_run() {
@@ -159,36 +159,40 @@ fn shards_merged_equal_one_whole_run() {
 
     let parts = tempfile::tempdir().unwrap();
     let reqs = survey::requests(&w, &superjam::pipeline::catalogue::smoke()).unwrap();
+    let keys: Vec<_> = reqs
+        .iter()
+        .map(|r| superjam::protocol::run::cache_key(r).unwrap())
+        .collect();
+    // The split follows the cache keys, which change with the engine version: take the fewest
+    // shards that give every shard a part and none the whole (a real split).
+    let owned = |shard: &Shard| keys.iter().filter(|k| shard.owns(k)).count();
+    let n = (2..=reqs.len() as u64)
+        .find(|&n| {
+            (0..n).all(|index| {
+                let o = owned(&Shard { index, count: n });
+                o > 0 && o < reqs.len()
+            })
+        })
+        .expect("some shard count splits the smoke requests");
     let mut computed = 0;
-    let mut filled = vec![];
-    for k in 1..=2 {
+    for k in 1..=n {
         let mut c = ctx(&parts.path().join(format!("shard{k}")), Scale::Smoke);
-        let shard = format!("{k}/2").parse::<Shard>().unwrap();
-        // the split follows the cache keys, which change with the engine version: count the
-        // shard's own requests rather than assume both shards get some
-        let owned = reqs
-            .iter()
-            .filter(|r| shard.owns(&superjam::protocol::run::cache_key(r).unwrap()))
-            .count();
+        let shard = format!("{k}/{n}").parse::<Shard>().unwrap();
+        let mine = owned(&shard);
         c.shard = Some(shard);
         let done = (fig5.compute)(&c).unwrap();
         let b = done.batch.unwrap();
         computed += b.computed;
         assert_eq!(
             (b.computed, b.skipped),
-            (owned, reqs.len() - owned),
-            "shard {k}"
+            (mine, reqs.len() - mine),
+            "shard {k}/{n}"
         );
-        if owned < reqs.len() {
-            assert!(done.tables.is_empty(), "a partial shard wrote a table");
-        }
-        if owned > 0 {
-            filled.push(k);
-        }
+        assert!(done.tables.is_empty(), "a partial shard wrote a table");
     }
     assert_eq!(computed, reqs.len());
     let merged = ctx(&parts.path().join("merged"), Scale::Smoke);
-    for k in filled {
+    for k in 1..=n {
         let src = superjam::io::Cache::new(parts.path().join(format!("shard{k}/data/cache")));
         let s = merged.cache.merge_from(&src).unwrap();
         assert_eq!((s.conflicts, s.corrupt), (0, 0));

@@ -370,12 +370,9 @@ pub fn jam(
         let onset_network = net.as_ref().is_some_and(|n| onset_network_by_count(n, dof));
         if r.jammed && fast {
             // overshot during the fast phase: back to the last unjammed packing, fine steps
-            restore(&mut system, last_unjammed.clone());
-            phi = system.phi();
             fast = false;
             step = params.delta_phi;
-            phi += step;
-            set_phi(&mut system, phi);
+            phi = compress_from(&mut system, &last_unjammed, step);
             continue;
         }
         if r.jammed && r.u_per_particle < 2.0 * target.u_tol {
@@ -437,13 +434,11 @@ pub fn jam(
                 // The bracket closed on a jammed end outside the window: that branch unjams
                 // discontinuously, or belongs to another history than the unjammed end
                 // (module docs). Start again from the last unjammed packing, compressing by Δφ.
-                restore(&mut system, last_unjammed.clone());
                 bracket = None;
                 target = *params;
                 at_u_tol = None;
                 tally.branch_restarts += 1;
-                phi = system.phi() + params.delta_phi;
-                set_phi(&mut system, phi);
+                phi = compress_from(&mut system, &last_unjammed, params.delta_phi);
                 continue;
             }
             // φ is resolved to rounding: the certified jammed packing closest to onset
@@ -470,6 +465,14 @@ pub fn jam(
         }
     }
     Err(ProtocolError::TooManySteps(params.max_steps))
+}
+
+/// Goes back to the packing `from` and compresses it by `dphi`; returns the new φ.
+fn compress_from(system: &mut System, from: &System, dphi: f64) -> f64 {
+    restore(system, from.clone());
+    let phi = system.phi() + dphi;
+    set_phi(system, phi);
+    phi
 }
 
 /// Replaces the configuration by `from`'s, keeping the work counters.
