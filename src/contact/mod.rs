@@ -332,15 +332,17 @@ fn solve_in_order(
     } else {
         kappa
     };
-    let frame = PairFrame {
-        r: frame.r / kappa,
-        ..frame
-    };
+    let frame = frame.scaled(kappa);
     let warm = warm.map(|w| WarmStart {
         point_rel_j: w.point_rel_j / kappa,
+        eta: w.eta / kappa,
         ..*w
     });
     let warm = warm.as_ref();
+    if let Some(w) = warm {
+        // the last solution predicts this solve's roots (the pair has moved a little)
+        frame.anchor_roots(w.eta, &frame.frame(&w.point_rel_j), &frame.frame(&w.normal));
+    }
     let mut iterations = 0;
     let mut gap = f64::INFINITY;
     for (k, &m) in order.iter().enumerate() {
@@ -398,7 +400,9 @@ pub(crate) fn finish(
         direction: nu,
         lambda,
     } = cand;
-    let (upper, lower) = frame.bounds(&point, &nu);
+    let normal = nu.normalize();
+    frame.anchor_roots(eta, &point, &normal);
+    let (upper, lower) = frame.bounds(&point, &normal);
     let gap = (upper - lower) / eta;
     let slack = 32.0 * f64::EPSILON * eta;
     let tolerance = settings.gap_tol.max(frame.gap_floor());
@@ -418,7 +422,6 @@ pub(crate) fn finish(
     } else {
         eta
     };
-    let normal = nu.normalize();
     Ok(Contact {
         eta,
         point,

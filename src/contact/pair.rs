@@ -4,11 +4,12 @@
 //! Evaluations of each particle's implicit and support functions, and the certificate that bounds
 //! η from both sides.
 
-use crate::geometry::{Pose, Shape};
+use crate::geometry::{AnchoredRoot, Pose, Shape, SupportJet};
 use nalgebra::{Matrix3, Vector3};
 
-/// Two posed particles of the same p, in j's body frame.
-#[derive(Clone, Copy, Debug)]
+/// Two posed particles of the same p, in j's body frame, with the roots its evaluations take
+/// anchored at their last exact values (`AnchoredRoot`): one solve's evaluations lie close together.
+#[derive(Clone, Debug)]
 pub struct PairFrame<'a> {
     pub shape_i: &'a Shape,
     pub shape_j: &'a Shape,
@@ -20,6 +21,10 @@ pub struct PairFrame<'a> {
     pub scale: f64,
     /// j's rotation (frame → lab), to report results in the lab frame.
     pub to_lab: Matrix3<f64>,
+    /// Support roots of i and j, and the gauge root f^{1/(2p)} (shared: same p).
+    root_hi: AnchoredRoot,
+    root_hj: AnchoredRoot,
+    root_g: AnchoredRoot,
 }
 
 /// A squared gauge ψ = f^{1/p} (degree-2 homogeneous, so Newton behaves as on a quadratic form;
@@ -41,7 +46,37 @@ impl<'a> PairFrame<'a> {
             r: rj.tr_mul(&(pose_i.center - pose_j.center)),
             scale: 0.5 * (shape_i.bounding_radius() + shape_j.bounding_radius()),
             to_lab: *rj,
+            root_hi: AnchoredRoot::new(shape_i.root_h()),
+            root_hj: AnchoredRoot::new(shape_j.root_h()),
+            root_g: AnchoredRoot::new(shape_i.root_f()),
         }
+    }
+
+    /// The same pair with r scaled by 1/κ (the solvers work where η ≈ 1).
+    pub fn scaled(self, kappa: f64) -> Self {
+        PairFrame {
+            r: self.r / kappa,
+            ..self
+        }
+    }
+
+    /// Anchors the roots at a (near-)solution: η, tangency point x and a normal n (frame; h is
+    /// 1-homogeneous, so any length) predict the gauge at x (η) and the supports
+    /// h_j(n) = n·x/η, h_i(−n) = n·(r − x)/η, so that the certificate and the Newton iterates near
+    /// it take their roots by series (`AnchoredRoot::seed`). A poor prediction costs nothing: a
+    /// value outside the series' range is computed by `powf`.
+    pub fn anchor_roots(&self, eta: f64, x: &Vector3<f64>, n: &Vector3<f64>) {
+        let inv_eta = 1.0 / eta;
+        self.root_g.seed(eta, self.shape_i.pow_f());
+        self.root_hj.seed(n.dot(x) * inv_eta, self.shape_j.pow_h());
+        self.root_hi
+            .seed(n.dot(&(self.r - x)) * inv_eta, self.shape_i.pow_h());
+    }
+
+    /// The gauge f^{1/(2p)} from a value of f (either particle: same p).
+    #[inline]
+    pub fn gauge_from_f(&self, f: f64) -> f64 {
+        self.root_g.eval(f)
     }
 
     /// Frame vector → lab (rotation only).
@@ -64,15 +99,19 @@ impl<'a> PairFrame<'a> {
     /// Gauges g_i(x), g_j(x): the scale factors at which each particle reaches x.
     #[inline]
     pub fn gauges(&self, x: &Vector3<f64>) -> (f64, f64) {
-        (self.shape_i.gauge(&self.body_i(x)), self.shape_j.gauge(x))
+        (
+            self.gauge_from_f(self.shape_i.f(&self.body_i(x))),
+            self.gauge_from_f(self.shape_j.f(x)),
+        )
     }
 
     /// Support functions h_i(−n) and h_j(n) for a frame direction n.
     #[inline]
     pub fn supports(&self, n: &Vector3<f64>) -> (f64, f64) {
         (
-            self.shape_i.support(&self.rot_i.tr_mul(&-n)),
-            self.shape_j.support(n),
+            self.shape_i
+                .support_with(&self.rot_i.tr_mul(&-n), &self.root_hi),
+            self.shape_j.support_with(n, &self.root_hj),
         )
     }
 
@@ -82,8 +121,8 @@ impl<'a> PairFrame<'a> {
     pub fn centre_line(&self) -> (f64, Vector3<f64>) {
         let d = self.r.norm();
         let rhat = self.r / d;
-        let rho_i = 1.0 / self.shape_i.gauge(&self.rot_i.tr_mul(&-rhat));
-        let rho_j = 1.0 / self.shape_j.gauge(&rhat);
+        let rho_i = 1.0 / self.gauge_from_f(self.shape_i.f(&self.rot_i.tr_mul(&-rhat)));
+        let rho_j = 1.0 / self.gauge_from_f(self.shape_j.f(&rhat));
         let eta0 = d / (rho_i + rho_j);
         (eta0, rhat * (rho_j * eta0))
     }
@@ -101,7 +140,7 @@ impl<'a> PairFrame<'a> {
         // max(g_i, g_j) = max(f_i, f_j)^{1/(2p)}: one root instead of two (same p)
         let fi = self.shape_i.f(&self.body_i(x));
         let fj = self.shape_j.f(x);
-        let upper = self.shape_i.gauge_from_f(fi.max(fj));
+        let upper = self.gauge_from_f(fi.max(fj));
         let (hi, hj) = self.supports(n);
         let rn = self.r.dot(n);
         let lower = if rn > 0.0 { rn / (hi + hj) } else { 0.0 };
@@ -127,7 +166,7 @@ impl<'a> PairFrame<'a> {
     #[inline]
     pub fn f_i(&self, x: &Vector3<f64>) -> PsiEval {
         let (f, g, hd) = self.shape_i.f_grad_hess(&self.body_i(x));
-        let hess = rotate_sym(&self.rot_i, &Matrix3::from_diagonal(&hd));
+        let hess = rotate_diag(&self.rot_i, &hd);
         PsiEval {
             psi: f,
             grad: self.rot_i * g,
@@ -166,18 +205,29 @@ impl<'a> PairFrame<'a> {
         self.shape_j.psi_from_f(self.shape_j.f(x))
     }
 
-    /// h_i(−n) with ∇h_i(−n) (the support point of unit particle i in direction −n, relative to
-    /// its centre) and ∇²h_i(−n), in the frame.
+    /// The support jet of i at −n (body frame of i: the direction is R_iᵀ(−n)).
     #[inline]
-    pub fn support_i(&self, n: &Vector3<f64>) -> (f64, Vector3<f64>, Matrix3<f64>) {
-        let (h, g, hh) = self.shape_i.support_grad_hess(&self.rot_i.tr_mul(&-n));
-        (h, self.rot_i * g, rotate_sym(&self.rot_i, &hh))
+    pub fn support_jet_i(&self, n: &Vector3<f64>) -> SupportJet {
+        self.shape_i
+            .support_jet_with(&self.rot_i.tr_mul(&-n), &self.root_hi)
     }
-    /// h_j(n), ∇h_j(n), ∇²h_j(n).
+    /// The support jet of j at n.
     #[inline]
-    pub fn support_j(&self, n: &Vector3<f64>) -> (f64, Vector3<f64>, Matrix3<f64>) {
-        self.shape_j.support_grad_hess(n)
+    pub fn support_jet_j(&self, n: &Vector3<f64>) -> SupportJet {
+        self.shape_j.support_jet_with(n, &self.root_hj)
     }
+}
+
+/// R diag(d) Rᵀ = Σ_k d_k R_k R_kᵀ (R_k the columns): six entries, eighteen products.
+#[inline]
+fn rotate_diag(rot: &Matrix3<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
+    let e = |a: usize, b: usize| {
+        d.x * rot[(a, 0)] * rot[(b, 0)]
+            + d.y * rot[(a, 1)] * rot[(b, 1)]
+            + d.z * rot[(a, 2)] * rot[(b, 2)]
+    };
+    let (m01, m02, m12) = (e(0, 1), e(0, 2), e(1, 2));
+    Matrix3::new(e(0, 0), m01, m02, m01, e(1, 1), m12, m02, m12, e(2, 2))
 }
 
 /// R A Rᵀ for symmetric A.
@@ -250,18 +300,21 @@ struct Ldl3 {
 impl Ldl3 {
     #[inline]
     fn new(a: &Matrix3<f64>, mu: f64) -> Option<Ldl3> {
+        // three divisions (the pivots' reciprocals), the rest products
         let d0 = a[(0, 0)] + mu;
         if d0.is_nan() || d0 <= 0.0 {
             return None;
         }
-        let l10 = a[(1, 0)] / d0;
-        let l20 = a[(2, 0)] / d0;
-        let d1 = a[(1, 1)] + mu - l10 * l10 * d0;
+        let i0 = 1.0 / d0;
+        let l10 = a[(1, 0)] * i0;
+        let l20 = a[(2, 0)] * i0;
+        let d1 = a[(1, 1)] + mu - l10 * a[(1, 0)];
         if d1.is_nan() || d1 <= 0.0 {
             return None;
         }
-        let l21 = (a[(2, 1)] - l20 * l10 * d0) / d1;
-        let d2 = a[(2, 2)] + mu - l20 * l20 * d0 - l21 * l21 * d1;
+        let i1 = 1.0 / d1;
+        let l21 = (a[(2, 1)] - l20 * a[(1, 0)]) * i1;
+        let d2 = a[(2, 2)] + mu - l20 * a[(2, 0)] - l21 * l21 * d1;
         if d2.is_nan() || d2 <= 0.0 {
             return None;
         }
@@ -269,7 +322,7 @@ impl Ldl3 {
             l10,
             l20,
             l21,
-            inv_d: [1.0 / d0, 1.0 / d1, 1.0 / d2],
+            inv_d: [i0, i1, 1.0 / d2],
         })
     }
 

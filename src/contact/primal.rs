@@ -63,7 +63,7 @@ impl Form {
     fn eta(self, frame: &PairFrame, s: f64) -> f64 {
         match self {
             Form::SquaredGauge => s.sqrt(),
-            Form::Implicit => frame.shape_i.gauge_from_f(s),
+            Form::Implicit => frame.gauge_from_f(s),
         }
     }
 }
@@ -127,7 +127,7 @@ fn iterate(
             return Err((it, gap));
         }
         // Far from the inner minimum: a damped Newton step on L(·, λ) alone.
-        if w.norm() > 0.25 * ell {
+        if w.norm_squared() > 0.0625 * ell * ell {
             let phi0 = lam * ei.psi + (1.0 - lam) * ej.psi;
             let slope = -g.dot(&w);
             let mut alpha = (0.5 * ell / w.norm()).min(1.0);
@@ -154,9 +154,13 @@ fn iterate(
         // minimum (−d·w to first order) is smaller than |ψ_i − ψ_j|.
         // (Not on rounding noise: a wrong sign would exclude the solution from the bracket.)
         // The second-order term bounds what the linear estimate misses.
-        let curv = ei.hess.norm() + ej.hess.norm();
-        if dw.abs() + w.norm_squared() * curv <= 0.5 * e.abs()
-            && e.abs() > 64.0 * f64::EPSILON * ei.psi.max(ej.psi)
+        let reliable = || {
+            let curv = ei.hess.norm() + ej.hess.norm();
+            dw.abs() + w.norm_squared() * curv <= 0.5 * e.abs()
+        };
+        if e.abs() > 64.0 * f64::EPSILON * ei.psi.max(ej.psi)
+            && dw.abs() <= 0.5 * e.abs()
+            && reliable()
         {
             if e > 0.0 {
                 lo = lo.max(lam);
@@ -172,8 +176,8 @@ fn iterate(
         // Gradient and constraint at rounding level: a solution to working precision (flat
         // faces have a vanishing Hessian, so a Newton step on rounding noise is noise).
         let noise = 16.0 * f64::EPSILON;
-        if g.norm() <= noise * (lam * ei.grad.norm() + (1.0 - lam) * ej.grad.norm())
-            && e.abs() <= noise * ei.psi.max(ej.psi)
+        if e.abs() <= noise * ei.psi.max(ej.psi)
+            && g.norm() <= noise * (lam * ei.grad.norm() + (1.0 - lam) * ej.grad.norm())
         {
             dx = Vector3::zeros();
             dl = 0.0;

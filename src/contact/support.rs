@@ -31,6 +31,12 @@ fn solve2(a: &Matrix2<f64>, b: &Vector2<f64>, floor: f64) -> Option<Vector2<f64>
     if !(p.is_finite() && q.is_finite() && r.is_finite()) {
         return None;
     }
+    // Well conditioned (κ ≲ 1e6, far above the floor): Cramer's rule, exact to κ ε.
+    let (tr, det) = (p + r, p * r - q * q);
+    if tr > 0.0 && det >= 1e-6 * tr * tr && det >= 1e3 * tr * (1e-13 * tr + floor) {
+        let inv = 1.0 / det;
+        return Some(Vector2::new(r * b.x - q * b.y, p * b.y - q * b.x) * inv);
+    }
     let mean = 0.5 * (p + r);
     let rad = (0.25 * (p - r) * (p - r) + q * q).sqrt();
     let (l1, l2) = (mean + rad, mean - rad);
@@ -62,27 +68,42 @@ pub(crate) fn solve(
     let mut n = match warm {
         Some(w) if r.dot(&frame.frame(&w.normal)) > 0.05 * d * w.normal.norm() => {
             let wn = frame.frame(&w.normal);
-            wn / r.dot(&wn)
+            let n = wn / r.dot(&wn);
+            // the supports' roots at this n (not unit: r·n = 1), predicted by the last solution
+            frame.anchor_roots(w.eta, &frame.frame(&w.point_rel_j), &n);
+            n
         }
         _ => r / (d * d),
     };
+    // The plane basis in i's body frame: H's Hessian is projected on it through each particle's
+    // factored support Hessian (∇²_n h_i(−n) = R_i ∇²h_i R_iᵀ), without forming either matrix.
+    let (e1i, e2i) = (frame.rot_i.tr_mul(&e1), frame.rot_i.tr_mul(&e2));
     let mut gap = f64::INFINITY;
     let mut monitor = StepMonitor::new();
     for it in 1..=settings.max_iter {
-        let (hi, si, hhi) = frame.support_i(&n);
-        let (hj, sj, hhj) = frame.support_j(&n);
-        let hval = hi + hj;
-        let grad = sj - si;
-        let hess = hhi + hhj;
-        let g2 = Vector2::new(e1.dot(&grad), e2.dot(&grad));
-        let he1 = hess * e1;
-        let he2 = hess * e2;
-        let h2 = Matrix2::new(e1.dot(&he1), e1.dot(&he2), e2.dot(&he1), e2.dot(&he2));
+        let ji = frame.support_jet_i(&n);
+        let jj = frame.support_jet_j(&n);
+        let hval = ji.h + jj.h;
+        // ∇H = ∇h_j(n) − R_i ∇h_i(−R_iᵀn), projected on the plane
+        let g2 = Vector2::new(
+            e1.dot(&jj.point) - e1i.dot(&ji.point),
+            e2.dot(&jj.point) - e2i.dot(&ji.point),
+        );
+        let h12 = ji.hess_form(&e1i, &e2i) + jj.hess_form(&e1, &e2);
+        let h2 = Matrix2::new(
+            ji.hess_form(&e1i, &e1i) + jj.hess_form(&e1, &e1),
+            h12,
+            h12,
+            ji.hess_form(&e2i, &e2i) + jj.hess_form(&e2, &e2),
+        );
         // A vanishing Hessian (tip contacts) with a vanishing gradient means a solution.
         // A gradient at rounding level is a solution to working precision (degenerate tip
         // contacts have a vanishing Hessian, so a Newton step on rounding noise is noise).
-        let noise = 16.0 * f64::EPSILON * (si.norm() + sj.norm());
-        let dt = if g2.norm() <= noise {
+        // (|s_i| + |s_j|)² ≤ 2(|s_i|² + |s_j|²): the floor without square roots.
+        let noise2 = 2.0
+            * (16.0 * f64::EPSILON).powi(2)
+            * (ji.point.norm_squared() + jj.point.norm_squared());
+        let dt = if g2.norm_squared() <= noise2 {
             Vector2::zeros()
         } else {
             let Some(dt) = solve2(&h2, &(-g2), 1e-14 * frame.scale * frame.scale) else {
@@ -96,11 +117,12 @@ pub(crate) fn solve(
             return Err((it, gap));
         }
         // trust region: the direction turns by at most ~0.5 rad per step
+        let mut dt = dt;
         if rel > 0.5 {
             dn *= 0.5 / rel;
+            dt *= 0.5 / rel;
             rel = 0.5;
         }
-        let dt = Vector2::new(e1.dot(&dn), e2.dot(&dn));
         // Converged in direction, or the Newton decrement is below rounding (tip contacts leave
         // the normal free at that level).
         let flat = g2.dot(&dt).abs() <= 64.0 * f64::EPSILON * hval;
@@ -108,8 +130,11 @@ pub(crate) fn solve(
             // Quadratic model of H at the Newton point; support points there to first order.
             let hm = hval + 0.5 * g2.dot(&dt);
             let eta = 1.0 / hm;
-            let xi = r + (si - hhi * dn) * eta;
-            let xj = (sj + hhj * dn) * eta;
+            let dni = e1i * dt.x + e2i * dt.y;
+            let si = frame.rot_i * (ji.point - ji.hess_apply(&dni));
+            let sj = jj.point + jj.hess_apply(&dn);
+            let xi = r + si * eta;
+            let xj = sj * eta;
             let x = (xi + xj) * 0.5;
             let n1 = n + dn;
             let lambda = n1.dot(&(r - x)) / n1.dot(&r);

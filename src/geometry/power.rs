@@ -5,6 +5,8 @@
 //! exponents of the paper (p = 0.75, 1.25, 1.5, 2, …) are often integers, half-integers or
 //! quarters, for which products and square roots are exact to rounding and several times faster.
 
+use std::cell::Cell;
+
 /// A fixed exponent, classified once so that `eval` takes the cheapest exact path.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Power {
@@ -67,6 +69,73 @@ impl Power {
     }
 }
 
+/// A root v ↦ v^a (0 < a < 1) that remembers its last exact evaluation (v₀, v₀^a) and serves
+/// values within 2⁻¹⁰ of v₀ from the binomial series v₀^a (1 + x)^a, x = (v − v₀)/v₀, to x⁴:
+/// the truncation, |C(a, 5)| x⁵ < 3e-17 relative, is below rounding, at a few products instead
+/// of a `powf`. A contact solve evaluates the same particle's support function (and the common
+/// gauge) at nearby arguments several times: Newton iterates from a warm start, then the
+/// certificate. Roots that `Power` takes exactly (square roots, quarters) skip the memory.
+#[derive(Clone, Debug)]
+pub struct AnchoredRoot {
+    power: Power,
+    c: [f64; 4],
+    /// (v₀, 1/v₀, v₀^a); v₀ = NaN before the first evaluation.
+    anchor: Cell<(f64, f64, f64)>,
+}
+
+impl AnchoredRoot {
+    pub fn new(power: Power) -> AnchoredRoot {
+        let a = power.exponent();
+        let c1 = a;
+        let c2 = c1 * (a - 1.0) / 2.0;
+        let c3 = c2 * (a - 2.0) / 3.0;
+        let c4 = c3 * (a - 3.0) / 4.0;
+        AnchoredRoot {
+            power,
+            c: [c1, c2, c3, c4],
+            anchor: Cell::new((f64::NAN, f64::NAN, f64::NAN)),
+        }
+    }
+
+    /// Anchors at an estimate y₀ of a coming value: (y₀^{1/a}, y₀) is an exact pair when the
+    /// inverse power `inverse` (exponent 1/a) is one `Power` takes by products and square roots,
+    /// so no `powf` is needed at all (a contact's η, or its support values from the tangency
+    /// point, predict the certificate's roots). Otherwise nothing changes.
+    #[inline]
+    pub fn seed(&self, y0: f64, inverse: Power) {
+        if matches!(self.power, Power::General(_))
+            && !matches!(inverse, Power::General(_))
+            && y0 > 0.0
+            && y0.is_finite()
+        {
+            let v0 = inverse.eval(y0);
+            if v0 > 0.0 && v0.is_finite() {
+                self.anchor.set((v0, 1.0 / v0, y0));
+            }
+        }
+    }
+
+    /// v^a for v ≥ 0.
+    #[inline]
+    pub fn eval(&self, v: f64) -> f64 {
+        let Power::General(a) = self.power else {
+            return self.power.eval(v);
+        };
+        let (v0, inv0, y0) = self.anchor.get();
+        let x = (v - v0) * inv0;
+        if x.abs() <= 1.0 / 1024.0 {
+            let [c1, c2, c3, c4] = self.c;
+            return y0 + y0 * (x * (c1 + x * (c2 + x * (c3 + x * c4))));
+        }
+        if !(v > 0.0 && v.is_finite()) {
+            return self.power.eval(v);
+        }
+        let y = v.powf(a);
+        self.anchor.set((v, 1.0 / v, y));
+        y
+    }
+}
+
 /// x^k for small k ≥ 1 by repeated squaring inline (a few ulps; no call into the runtime).
 #[inline(always)]
 fn small_powi(x: f64, k: i32) -> f64 {
@@ -124,5 +193,55 @@ mod tests {
         // thirds go to powf: glibc's pow is cheaper than the runtime's correctly rounded cbrt
         assert!(matches!(Power::new(2.0 / 3.0), Power::General(_)));
         assert_eq!(Power::new(0.25), Power::Quarter(1));
+    }
+
+    #[test]
+    fn anchored_root_matches_powf_near_and_far_from_its_anchor() {
+        for &a in &[1.0 / 3.0, 2.0 / 3.0, 0.6, 0.85 / 1.7, 0.125] {
+            let root = AnchoredRoot::new(Power::new(a));
+            // the first value anchors; then values within 2^-10 (series) and beyond (re-anchor)
+            for &v in &[
+                2.5,
+                2.5 * (1.0 + 1e-12),
+                2.5 * (1.0 - 9e-4),
+                2.5 * (1.0 + 9.7e-4),
+                2.5 * (1.0 + 2e-3),
+                2.5,
+                0.0,
+                1e-300,
+                7.0,
+            ] {
+                let exact = if v == 0.0 { 0.0 } else { f64::powf(v, a) };
+                let got = root.eval(v);
+                // series truncation < 3e-17 relative plus a few roundings of y0 (1 + x(…))
+                assert!(
+                    (got - exact).abs() <= 4.0 * f64::EPSILON * exact,
+                    "a={a} v={v}: {got} vs {exact}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn seeded_roots_need_no_powf_and_match_it() {
+        // p = 1.5: gauge root 1/3 seeded through t^3; support root 2/3 through t^1.5
+        for (a, inv) in [(1.0 / 3.0, 3.0), (2.0 / 3.0, 1.5), (1.0 / 3.0, 3.0)] {
+            let root = AnchoredRoot::new(Power::new(a));
+            let y0 = 0.987654321;
+            root.seed(y0, Power::new(inv));
+            let (v0, _, _) = root.anchor.get();
+            assert!((v0 - f64::powf(y0, inv)).abs() <= 4.0 * f64::EPSILON * v0);
+            for &v in &[v0, v0 * (1.0 + 3e-9), v0 * (1.0 - 5e-4)] {
+                let exact = f64::powf(v, a);
+                let got = root.eval(v);
+                assert!((got - exact).abs() <= 4.0 * f64::EPSILON * exact, "{a} {v}");
+                // still anchored at the seed: nothing was recomputed
+                assert_eq!(root.anchor.get().2, y0);
+            }
+        }
+        // a general inverse power (p = 1.25's q = 5/3) leaves the root alone
+        let root = AnchoredRoot::new(Power::new(0.6));
+        root.seed(1.0, Power::new(5.0 / 3.0));
+        assert!(root.anchor.get().0.is_nan());
     }
 }

@@ -6,7 +6,7 @@
 //! function f with its gradient and (diagonal) Hessian, and the support function
 //! h(n) = ‖D n‖_q, q = 2p/(2p − 1), with its gradient (the support point) and Hessian.
 
-use super::power::Power;
+use super::power::{AnchoredRoot, Power};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -158,6 +158,14 @@ impl Shape {
     pub fn pow_h(&self) -> Power {
         self.pow_h
     }
+    /// The gauge root f ↦ f^{1/(2p)}.
+    pub fn root_f(&self) -> Power {
+        self.root_f
+    }
+    /// The support root Σ|a_k n_k|^q ↦ h = (Σ…)^{1/q}.
+    pub fn root_h(&self) -> Power {
+        self.root_h
+    }
 
     /// True for p = 1 with three equal semi-axes.
     pub fn is_sphere(&self) -> bool {
@@ -298,32 +306,62 @@ impl Shape {
     /// Support function h(n) = max_{x in body} n·x = ‖D n‖_q for a body-frame direction n.
     #[inline]
     pub fn support(&self, n: &Vector3<f64>) -> f64 {
-        let s: f64 = (0..3)
+        self.root_h.eval(self.support_power_sum(n))
+    }
+
+    /// h(n) with its root taken by `root` (built on [`Shape::root_h`]).
+    #[inline]
+    pub fn support_with(&self, n: &Vector3<f64>, root: &AnchoredRoot) -> f64 {
+        root.eval(self.support_power_sum(n))
+    }
+
+    /// h(n)^q = Σ |a_k n_k|^q.
+    #[inline]
+    fn support_power_sum(&self, n: &Vector3<f64>) -> f64 {
+        (0..3)
             .map(|k| self.pow_h.eval((self.axes[k] * n[k]).abs()))
-            .sum();
-        self.root_h.eval(s)
+            .sum()
     }
 
     /// h(n), ∇h(n) (the support point, body frame) and ∇²h(n), for a body-frame direction n ≠ 0.
-    /// With m = D n: ∇_m h = (|m_k|/h)^{q−1} sgn m_k and ∇²_m h = (q−1)/h [diag((|m_k|/h)^{q−2}) − g gᵀ].
     #[inline]
     pub fn support_grad_hess(&self, n: &Vector3<f64>) -> (f64, Vector3<f64>, Matrix3<f64>) {
+        let jet = self.support_jet(n);
+        (jet.h, jet.point, jet.hess())
+    }
+
+    /// h(n) and ∇h(n) with ∇²h(n) in factored form, for solvers that need only a few
+    /// projections of the Hessian (see [`SupportJet`]). Body frame, n ≠ 0.
+    /// With m = D n: ∇_m h = (|m_k|/h)^{q−1} sgn m_k and ∇²_m h = (q−1)/h [diag((|m_k|/h)^{q−2}) − g gᵀ].
+    #[inline]
+    pub fn support_jet(&self, n: &Vector3<f64>) -> SupportJet {
+        self.support_jet_by(n, |v| self.root_h.eval(v))
+    }
+
+    /// [`Shape::support_jet`] with its root taken by `root` (built on [`Shape::root_h`]).
+    #[inline]
+    pub fn support_jet_with(&self, n: &Vector3<f64>, root: &AnchoredRoot) -> SupportJet {
+        self.support_jet_by(n, |v| root.eval(v))
+    }
+
+    #[inline(always)]
+    fn support_jet_by(&self, n: &Vector3<f64>, root: impl Fn(f64) -> f64) -> SupportJet {
         let q = self.pow_h.exponent();
         let m = self.axes.component_mul(n);
-        // |m_k|^q once: with N = Σ|m_k|^q = h^q, (|m_k|/h)^q = |m_k|^q / N needs no second power.
+        // |m_k|^q once: with N = Σ|m_k|^q = h^q, (|m_k|/h)^{q−1} = |m_k|^q/|m_k| · h/N and
+        // (|m_k|/h)^{q−2} = |m_k|^q/m_k² · h²/N need no second power.
         let mq = m.map(|v| self.pow_h.eval(v.abs()));
         let big_n = mq.sum();
-        let h = self.root_h.eval(big_n);
-        let ih = 1.0 / h;
-        let inv_n = 1.0 / big_n;
+        let h = root(big_n);
+        let hn = h / big_n;
         let mut gm = Vector3::zeros();
         let mut dm = Vector3::zeros();
         for k in 0..3 {
-            let t = m[k].abs() * ih; // ≤ 1
-            if t > 0.0 {
-                let tq = mq[k] * inv_n; // t^q
-                gm[k] = tq / t * m[k].signum();
-                dm[k] = tq / (t * t);
+            if m[k] != 0.0 {
+                let inv = 1.0 / m[k];
+                let g = mq[k] * inv * hn; // signed: sgn m_k (|m_k|/h)^{q−1}
+                gm[k] = g;
+                dm[k] = g * inv * h;
             } else {
                 dm[k] = if q > 2.0 {
                     0.0
@@ -334,21 +372,66 @@ impl Shape {
                 };
             }
         }
-        let c = (q - 1.0) * ih;
-        // ∇²_n h = D [c (diag(dm) − gm gmᵀ)] D, assembled entrywise (D diagonal)
-        let mut hess = Matrix3::zeros();
-        for a in 0..3 {
-            for b in 0..3 {
-                let diag = if a == b { dm[a] } else { 0.0 };
-                hess[(a, b)] = c * (diag - gm[a] * gm[b]) * self.axes[a] * self.axes[b];
-            }
+        SupportJet {
+            h,
+            point: self.axes.component_mul(&gm),
+            c: (q - 1.0) / h,
+            dm,
+            gm,
+            axes: self.axes,
         }
-        (h, self.axes.component_mul(&gm), hess)
     }
 
     /// The surface point whose outward normal is the body direction n (the support point).
     pub fn support_point(&self, n: &Vector3<f64>) -> Vector3<f64> {
         self.support_grad_hess(n).1
+    }
+}
+
+/// The support function h at a body direction n with its gradient (the support point) and its
+/// Hessian in factored form ∇²h = D [c (diag(dm) − gm gmᵀ)] D (D = diag of the semi-axes): a
+/// diagonal plus a rank-one term, so a projection uᵀ∇²h v costs a few products instead of a
+/// 3 × 3 matrix and its rotation.
+#[derive(Clone, Copy, Debug)]
+pub struct SupportJet {
+    pub h: f64,
+    /// ∇h(n): the support point (body frame, relative to the centre).
+    pub point: Vector3<f64>,
+    c: f64,
+    dm: Vector3<f64>,
+    gm: Vector3<f64>,
+    axes: Vector3<f64>,
+}
+
+impl SupportJet {
+    /// uᵀ ∇²h v for body vectors u, v.
+    #[inline]
+    pub fn hess_form(&self, u: &Vector3<f64>, v: &Vector3<f64>) -> f64 {
+        let du = self.axes.component_mul(u);
+        let dv = self.axes.component_mul(v);
+        let diag = self.dm.x * du.x * dv.x + self.dm.y * du.y * dv.y + self.dm.z * du.z * dv.z;
+        self.c * (diag - self.gm.dot(&du) * self.gm.dot(&dv))
+    }
+
+    /// ∇²h u for a body vector u.
+    #[inline]
+    pub fn hess_apply(&self, u: &Vector3<f64>) -> Vector3<f64> {
+        let du = self.axes.component_mul(u);
+        let r = self.dm.component_mul(&du) - self.gm * self.gm.dot(&du);
+        self.axes.component_mul(&r) * self.c
+    }
+
+    /// ∇²h as a matrix.
+    pub fn hess(&self) -> Matrix3<f64> {
+        let mut hess = Matrix3::zeros();
+        for a in 0..3 {
+            for b in 0..3 {
+                let diag = if a == b { self.dm[a] } else { 0.0 };
+                hess[(a, b)] =
+                    self.c * (diag - self.gm[a] * self.gm[b]) * self.axes[a] * self.axes[b];
+            }
+        }
+        hess
     }
 }
 
