@@ -46,9 +46,9 @@ impl<'a> PairFrame<'a> {
             r: rj.tr_mul(&(pose_i.center - pose_j.center)),
             scale: 0.5 * (shape_i.bounding_radius() + shape_j.bounding_radius()),
             to_lab: *rj,
-            root_hi: AnchoredRoot::new(shape_i.root_h()),
-            root_hj: AnchoredRoot::new(shape_j.root_h()),
-            root_g: AnchoredRoot::new(shape_i.root_f()),
+            root_hi: AnchoredRoot::new(shape_i.root_h(), shape_i.pow_h()),
+            root_hj: AnchoredRoot::new(shape_j.root_h(), shape_j.pow_h()),
+            root_g: AnchoredRoot::new(shape_i.root_f(), shape_i.pow_f()),
         }
     }
 
@@ -66,11 +66,13 @@ impl<'a> PairFrame<'a> {
     /// it take their roots by series (`AnchoredRoot::seed`). A poor prediction costs nothing: a
     /// value outside the series' range is computed by `powf`.
     pub fn anchor_roots(&self, eta: f64, x: &Vector3<f64>, n: &Vector3<f64>) {
-        let inv_eta = 1.0 / eta;
-        self.root_g.seed(eta, self.shape_i.pow_f());
-        self.root_hj.seed(n.dot(x) * inv_eta, self.shape_j.pow_h());
-        self.root_hi
-            .seed(n.dot(&(self.r - x)) * inv_eta, self.shape_i.pow_h());
+        self.root_g.seed(eta);
+        // same p: both support roots are seedable or neither
+        if self.root_hj.seedable() {
+            let inv_eta = 1.0 / eta;
+            self.root_hj.seed(n.dot(x) * inv_eta);
+            self.root_hi.seed(n.dot(&(self.r - x)) * inv_eta);
+        }
     }
 
     /// The gauge f^{1/(2p)} from a value of f (either particle: same p).

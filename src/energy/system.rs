@@ -246,9 +246,12 @@ impl System {
             let (i, j) = (p.i as usize, p.j as usize);
             let cj = centers[j] + p.offset(l);
             let r = centers[i] - cj;
-            // bounding spheres, then (except for spheres, where they are exact) the boxes
-            if r.norm() >= reach
+            // bounding spheres, then (except for spheres, where they are exact, and pairs in
+            // contact at the last solve, which the boxes would rarely reject) the boxes
+            let touching = w.as_ref().is_some_and(|ws| ws.eta < 1.0);
+            if r.norm_squared() >= reach * reach
                 || (!sphere
+                    && !touching
                     && !obb_overlap(
                         &half,
                         poses[i].rotation(),

@@ -78,39 +78,50 @@ impl Power {
 #[derive(Clone, Debug)]
 pub struct AnchoredRoot {
     power: Power,
+    /// The inverse power (exponent 1/a), when it needs no `powf`: then [`AnchoredRoot::seed`]
+    /// anchors without one.
+    inverse: Option<Power>,
     c: [f64; 4],
     /// (v₀, 1/v₀, v₀^a); v₀ = NaN before the first evaluation.
     anchor: Cell<(f64, f64, f64)>,
 }
 
 impl AnchoredRoot {
-    pub fn new(power: Power) -> AnchoredRoot {
+    /// The root `power` (exponent a) and its inverse (exponent 1/a).
+    #[inline]
+    pub fn new(power: Power, inverse: Power) -> AnchoredRoot {
         let a = power.exponent();
-        let c1 = a;
-        let c2 = c1 * (a - 1.0) / 2.0;
-        let c3 = c2 * (a - 2.0) / 3.0;
-        let c4 = c3 * (a - 3.0) / 4.0;
+        let general = matches!(power, Power::General(_));
+        // binomial coefficients C(a, k), k = 1…4 (products only: built per pair frame)
+        let c2 = a * (a - 1.0) * 0.5;
+        let c3 = c2 * (a - 2.0) * (1.0 / 3.0);
+        let c4 = c3 * (a - 3.0) * 0.25;
         AnchoredRoot {
             power,
-            c: [c1, c2, c3, c4],
+            inverse: (general && !matches!(inverse, Power::General(_))).then_some(inverse),
+            c: [a, c2, c3, c4],
             anchor: Cell::new((f64::NAN, f64::NAN, f64::NAN)),
         }
     }
 
-    /// Anchors at an estimate y₀ of a coming value: (y₀^{1/a}, y₀) is an exact pair when the
-    /// inverse power `inverse` (exponent 1/a) is one `Power` takes by products and square roots,
-    /// so no `powf` is needed at all (a contact's η, or its support values from the tangency
-    /// point, predict the certificate's roots). Otherwise nothing changes.
+    /// True when [`AnchoredRoot::seed`] does something (the root needs `powf`, its inverse not).
     #[inline]
-    pub fn seed(&self, y0: f64, inverse: Power) {
-        if matches!(self.power, Power::General(_))
-            && !matches!(inverse, Power::General(_))
-            && y0 > 0.0
-            && y0.is_finite()
-        {
-            let v0 = inverse.eval(y0);
-            if v0 > 0.0 && v0.is_finite() {
-                self.anchor.set((v0, 1.0 / v0, y0));
+    pub fn seedable(&self) -> bool {
+        self.inverse.is_some()
+    }
+
+    /// Anchors at an estimate y₀ of a coming value: (y₀^{1/a}, y₀) is an exact pair when the
+    /// inverse power is one `Power` takes by products and square roots, so no `powf` is needed at
+    /// all (a contact's η, or its support values from the tangency point, predict the
+    /// certificate's roots). Otherwise nothing changes.
+    #[inline]
+    pub fn seed(&self, y0: f64) {
+        if let Some(inverse) = self.inverse {
+            if y0 > 0.0 && y0.is_finite() {
+                let v0 = inverse.eval(y0);
+                if v0 > 0.0 && v0.is_finite() {
+                    self.anchor.set((v0, 1.0 / v0, y0));
+                }
             }
         }
     }
@@ -198,7 +209,7 @@ mod tests {
     #[test]
     fn anchored_root_matches_powf_near_and_far_from_its_anchor() {
         for &a in &[1.0 / 3.0, 2.0 / 3.0, 0.6, 0.85 / 1.7, 0.125] {
-            let root = AnchoredRoot::new(Power::new(a));
+            let root = AnchoredRoot::new(Power::new(a), Power::new(1.0 / a));
             // the first value anchors; then values within 2^-10 (series) and beyond (re-anchor)
             for &v in &[
                 2.5,
@@ -226,9 +237,10 @@ mod tests {
     fn seeded_roots_need_no_powf_and_match_it() {
         // p = 1.5: gauge root 1/3 seeded through t^3; support root 2/3 through t^1.5
         for (a, inv) in [(1.0 / 3.0, 3.0), (2.0 / 3.0, 1.5), (1.0 / 3.0, 3.0)] {
-            let root = AnchoredRoot::new(Power::new(a));
+            let root = AnchoredRoot::new(Power::new(a), Power::new(inv));
+            assert!(root.seedable());
             let y0 = 0.987654321;
-            root.seed(y0, Power::new(inv));
+            root.seed(y0);
             let (v0, _, _) = root.anchor.get();
             assert!((v0 - f64::powf(y0, inv)).abs() <= 4.0 * f64::EPSILON * v0);
             for &v in &[v0, v0 * (1.0 + 3e-9), v0 * (1.0 - 5e-4)] {
@@ -240,8 +252,9 @@ mod tests {
             }
         }
         // a general inverse power (p = 1.25's q = 5/3) leaves the root alone
-        let root = AnchoredRoot::new(Power::new(0.6));
-        root.seed(1.0, Power::new(5.0 / 3.0));
+        let root = AnchoredRoot::new(Power::new(0.6), Power::new(5.0 / 3.0));
+        assert!(!root.seedable());
+        root.seed(1.0);
         assert!(root.anchor.get().0.is_nan());
     }
 }

@@ -242,8 +242,9 @@ impl Shape {
     #[inline]
     pub fn f_grad_hess(&self, x: &Vector3<f64>) -> (f64, Vector3<f64>, Vector3<f64>) {
         let tp = 2.0 * self.p;
-        if let Some(pw) = self.pow_f2 {
-            // p > 1: u = t^{2p−2}, then t^{2p−1} = u t and t^{2p} = u t², all finite at t = 0.
+        if self.p >= 1.0 {
+            // p ≥ 1: u = t^{2p−2} (1 for p = 1), then t^{2p−1} = u t and t^{2p} = u t², all
+            // finite at t = 0, without divisions.
             let mut f = 0.0;
             let mut g = Vector3::zeros();
             let mut h = Vector3::zeros();
@@ -252,7 +253,7 @@ impl Shape {
                 let ia = self.inv_axes[k];
                 let s = x[k] * ia;
                 let t = s.abs();
-                let u = pw.eval(t);
+                let u = self.pow_f2.map_or(1.0, |pw| pw.eval(t));
                 f += u * t * t;
                 g[k] = tp * u * s * ia;
                 h[k] = c2 * u * ia * ia;
