@@ -201,3 +201,48 @@ fn shards_merged_equal_one_whole_run() {
     assert_eq!(done.batch.unwrap().computed, 0);
     assert_eq!(table(&merged), whole_table);
 }
+
+/// A packing the protocol cannot make (here: a step budget of 1) does not stop the stage: the
+/// table holds the others, `<name>_failures.csv` lists it with the protocol's error, nothing of
+/// it is cached, and a run without failures removes the list.
+#[test]
+fn failed_packings_are_listed_not_tabulated() {
+    use superjam::protocol::compress::Protocol1Params;
+    let dir = tempfile::tempdir().unwrap();
+    let c = ctx(dir.path(), Scale::Smoke);
+    let sphere = [superjam::pipeline::catalogue::Entry::new(1.0, 1.0, 1.0)];
+    let good = survey::requests_with(&c, &sphere, 1, Protocol1Params::default()).unwrap();
+    let mut bad = good.clone();
+    bad[0].params.max_steps = 1;
+    bad[0].seed += 1;
+    let reqs: Vec<_> = good.iter().chain(&bad).cloned().collect();
+    let count = |packings: &[Option<superjam::io::Packing>]| {
+        Ok(vec![survey::Failure {
+            p: 0.0,
+            a: 0.0,
+            b: 0.0,
+            c: 0.0,
+            n: packings.iter().flatten().count(),
+            seed: 0,
+            error: String::new(),
+        }])
+    };
+    let done = survey::measure_table(&c, "probe", &reqs, count).unwrap();
+    let b = done.batch.unwrap();
+    assert_eq!((b.computed, b.failed), (1, 1));
+    let rows: Vec<survey::Failure> = superjam::io_util::read_csv(&c.table("probe")).unwrap();
+    assert_eq!(
+        rows[0].n, 1,
+        "the table sees only the packing that was made"
+    );
+    let failures = survey::read_failures(&c, "probe").unwrap();
+    assert_eq!(failures.len(), 1);
+    assert_eq!(failures[0].seed, bad[0].seed);
+    assert!(failures[0].error.contains("step"), "{}", failures[0].error);
+    // retried (not cached) on the next run, and the list goes once nothing fails
+    let again = survey::measure_table(&c, "probe", &reqs, count).unwrap();
+    assert_eq!(again.batch.unwrap().failed, 1);
+    survey::measure_table(&c, "probe", &good, count).unwrap();
+    assert!(survey::read_failures(&c, "probe").unwrap().is_empty());
+    assert!(!survey::failures_path(&c, "probe").exists());
+}

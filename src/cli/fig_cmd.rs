@@ -71,8 +71,8 @@ fn run_stage(s: &Stage, args: &FigArgs) -> Result<()> {
         let done = (s.compute)(&ctx)?;
         if let Some(b) = done.batch {
             eprintln!(
-                "{}: {} packings at scale {}: {} cached, {} computed, {} left to other shards ({:.1} s)",
-                s.name, b.requested, ctx.scale, b.cached, b.computed, b.skipped, b.wall_s
+                "{}: {} packings at scale {}: {} cached, {} computed, {} failed, {} left to other shards ({:.1} s)",
+                s.name, b.requested, ctx.scale, b.cached, b.computed, b.failed, b.skipped, b.wall_s
             );
         }
         if done.tables.is_empty() {

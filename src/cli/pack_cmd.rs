@@ -255,7 +255,8 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                     s.phi, s.z, s.n_contacts, s.extra.get("n_contacts_iso").map_or("?".into(), |v| v.to_string()),
                     s.n_rattlers, s.u_per_particle, s.confirmed,
                     count("rejected_hypostatic", "stalled hypostatic states rejected")
-                        + &count("branch_restarts", "searches restarted on a new branch"),
+                        + &count("branch_restarts", "searches restarted on a new branch")
+                        + &count("fast_retreats", "unresolved fast steps retreated from"),
                     s.wall_s, if cached { " (cached)" } else { "" }
                 );
                 if args.json {

@@ -9,7 +9,7 @@
 
 use crate::io::{Cache, CacheKey, Packing};
 use crate::protocol::run::{cache_key, pack, PackRequest};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::str::FromStr;
@@ -57,21 +57,34 @@ pub struct BatchReport {
     pub cached: usize,
     /// Computed now.
     pub computed: usize,
+    /// Computed now and failed (the protocol reported an error: not cached, retried next run).
+    pub failed: usize,
     /// Left to other shards.
     pub skipped: usize,
     pub wall_s: f64,
 }
 
-/// Answers `requests` in order: `Some(packing)` for each, or `None` for those another shard
-/// owns. Packings that fail are reported together, after the others have finished and been
-/// cached. `show_progress` draws a progress bar (count, rate, ETA) on stderr.
+/// The answer to one request.
+#[derive(Debug)]
+pub enum Slot {
+    Done(Box<Packing>),
+    /// The protocol's error, in full: such a packing does not exist, it is not a number.
+    Failed(String),
+    /// Another shard owns it.
+    Elsewhere,
+}
+
+/// Answers `requests` in order. Packings that fail are logged and returned as
+/// [`Slot::Failed`] after the others have finished and been cached (a stage then tabulates the
+/// rest and lists the failures); an error of the batch itself (cache key, cache read) is an
+/// `Err`. `show_progress` draws a progress bar (count, rate, ETA) on stderr.
 pub fn run(
     label: &str,
     requests: &[PackRequest],
     cache: &Cache,
     shard: Option<Shard>,
     show_progress: bool,
-) -> Result<(Vec<Option<Packing>>, BatchReport)> {
+) -> Result<(Vec<Slot>, BatchReport)> {
     let t0 = Instant::now();
     let mut report = BatchReport {
         requested: requests.len(),
@@ -82,18 +95,23 @@ pub fn run(
         .map(cache_key)
         .collect::<Result<_, _>>()
         .context("cache key")?;
-    let mut out: Vec<Option<Packing>> = Vec::with_capacity(requests.len());
+    let mut out: Vec<Slot> = Vec::with_capacity(requests.len());
     let mut todo = Vec::new();
     for (k, key) in keys.iter().enumerate() {
-        let hit = cache.get::<Packing>(key)?;
-        if hit.is_some() {
-            report.cached += 1;
-        } else if shard.is_some_and(|s| !s.owns(key)) {
-            report.skipped += 1;
-        } else {
-            todo.push(k);
-        }
-        out.push(hit);
+        out.push(match cache.get::<Packing>(key)? {
+            Some(p) => {
+                report.cached += 1;
+                Slot::Done(Box::new(p))
+            }
+            None if shard.is_some_and(|s| !s.owns(key)) => {
+                report.skipped += 1;
+                Slot::Elsewhere
+            }
+            None => {
+                todo.push(k);
+                Slot::Elsewhere
+            }
+        });
     }
     let bar = if show_progress && !todo.is_empty() {
         ProgressBar::with_draw_target(Some(todo.len() as u64), ProgressDrawTarget::stderr())
@@ -140,21 +158,26 @@ pub fn run(
     bar.finish_and_clear();
     let mut failures = Vec::new();
     for (k, r) in results {
-        match r {
+        out[k] = match r {
             Ok(p) => {
-                out[k] = Some(p);
                 report.computed += 1;
+                Slot::Done(Box::new(p))
             }
-            Err(e) => failures.push(format!(
-                "p = {} axes {:?} seed {}: {e:#}",
-                requests[k].shape.p, requests[k].shape.axes, requests[k].seed
-            )),
-        }
+            Err(e) => {
+                report.failed += 1;
+                failures.push(format!(
+                    "p = {} axes {:?} seed {}: {e:#}",
+                    requests[k].shape.p, requests[k].shape.axes, requests[k].seed
+                ));
+                Slot::Failed(format!("{e:#}"))
+            }
+        };
     }
     report.wall_s = t0.elapsed().as_secs_f64();
     if !failures.is_empty() {
-        bail!(
-            "{label}: {} of {} packings failed (the others are cached):\n  {}",
+        eprintln!(
+            "warning: {label}: {} of {} packings failed (the others are cached; the table \
+             leaves the failed ones out and lists them in {label}_failures.csv):\n  {}",
             failures.len(),
             requests.len(),
             failures.join("\n  ")

@@ -74,6 +74,23 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
     for (name, f) in sections {
         if ctx.table(name).exists() {
             f(ctx, w)?;
+            let failures = survey::read_failures(ctx, name)?;
+            if !failures.is_empty() {
+                writeln!(
+                    w,
+                    "**{} packing(s) the protocol could not make**, left out of the table above \
+                     (`data/{name}_failures.csv`):\n",
+                    failures.len()
+                )?;
+                for f in &failures {
+                    writeln!(
+                        w,
+                        "- p = {}, axes ({}, {}, {}), N = {}, seed {}: {}",
+                        f.p, f.a, f.b, f.c, f.n, f.seed, f.error
+                    )?;
+                }
+                writeln!(w)?;
+            }
         } else {
             writeln!(
                 w,

@@ -2,13 +2,13 @@
 //! packing (through the cache, so stages that ask for the same shapes share packings) and one
 //! table row of what was measured on it.
 
-use super::batch;
+use super::batch::{self, Slot};
 use super::catalogue::{Entry, Family};
 use super::stage::{Computed, Context};
 use crate::io::Packing;
 use crate::protocol::compress::Protocol1Params;
 use crate::protocol::run::PackRequest;
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context as _, Result};
 use serde::{Deserialize, Serialize};
 
 /// Seed of the first initial condition of every Protocol 1 survey; seed k of a shape is
@@ -85,26 +85,88 @@ pub fn requests_with(
     Ok(out)
 }
 
+/// A packing the protocol could not make: a row of `<name>_failures.csv`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Failure {
+    pub p: f64,
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+    pub n: usize,
+    pub seed: u64,
+    pub error: String,
+}
+
 /// The compute step of a stage that measures packings: answers `reqs` through the cache and,
 /// once every packing is there (a shard may leave some to others, and then no table is written),
-/// writes the rows `measure` makes of them (in request order) as `<name>.csv`.
+/// writes the rows `measure` makes of them (in request order; `None` for a packing the protocol
+/// failed to make, which the rows leave out) as `<name>.csv`, and the failures, if any, as
+/// `<name>_failures.csv` (removed when there are none).
 pub fn measure_table<R: Serialize>(
     ctx: &Context,
     name: &str,
     reqs: &[PackRequest],
-    measure: impl FnOnce(&[Packing]) -> Result<Vec<R>>,
+    measure: impl FnOnce(&[Option<Packing>]) -> Result<Vec<R>>,
 ) -> Result<Computed> {
-    let (packings, report) = batch::run(name, reqs, &ctx.cache, ctx.shard, ctx.progress)?;
+    let (slots, report) = batch::run(name, reqs, &ctx.cache, ctx.shard, ctx.progress)?;
     let mut tables = Vec::new();
-    if let Some(packings) = packings.into_iter().collect::<Option<Vec<Packing>>>() {
+    if slots.iter().all(|s| !matches!(s, Slot::Elsewhere)) {
+        let mut failures = Vec::new();
+        let packings: Vec<Option<Packing>> = slots
+            .into_iter()
+            .zip(reqs)
+            .map(|(s, r)| match s {
+                Slot::Done(p) => Some(*p),
+                Slot::Failed(error) => {
+                    let [a, b, c] = r.shape.axes;
+                    failures.push(Failure {
+                        p: r.shape.p,
+                        a,
+                        b,
+                        c,
+                        n: r.n,
+                        seed: r.seed,
+                        error,
+                    });
+                    None
+                }
+                Slot::Elsewhere => unreachable!("checked above"),
+            })
+            .collect();
         let path = ctx.table(name);
         crate::io_util::write_csv(&path, &measure(&packings)?)?;
         tables.push(path);
+        let fpath = failures_path(ctx, name);
+        if failures.is_empty() {
+            match std::fs::remove_file(&fpath) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(e).with_context(|| format!("removing {}", fpath.display()))
+                }
+                _ => {}
+            }
+        } else {
+            crate::io_util::write_csv(&fpath, &failures)?;
+            tables.push(fpath);
+        }
     }
     Ok(Computed {
         tables,
         batch: Some(report),
     })
+}
+
+/// Where a stage lists the packings the protocol failed to make.
+pub fn failures_path(ctx: &Context, name: &str) -> std::path::PathBuf {
+    ctx.table(&format!("{name}_failures"))
+}
+
+/// The failures a stage listed (none if it wrote no list).
+pub fn read_failures(ctx: &Context, name: &str) -> Result<Vec<Failure>> {
+    let path = failures_path(ctx, name);
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    crate::io_util::read_csv(&path)
 }
 
 /// A table row of one catalogue shape (p, w1, w2).
@@ -136,11 +198,14 @@ fn rows(
     ctx: &Context,
     entries: &[Entry],
     reqs: &[PackRequest],
-    packings: &[Packing],
+    packings: &[Option<Packing>],
 ) -> Result<Vec<Row>> {
     let seeds = ctx.scale.seeds() as usize;
     let mut rows = Vec::with_capacity(reqs.len());
     for (k, packing) in packings.iter().enumerate() {
+        let Some(packing) = packing else {
+            continue; // failed: listed in the failures table
+        };
         let e = &entries[k / seeds];
         let shape = e.shape()?;
         let s = packing

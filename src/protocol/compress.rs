@@ -190,6 +190,9 @@ pub struct Jammed {
     pub rejected_hypostatic: usize,
     /// Searches started again because the bracket closed on a jammed end outside the window.
     pub branch_restarts: usize,
+    /// Fast-phase steps whose minimisation neither minimiser resolved, retreated from like an
+    /// overshoot (0 or 1: the fast phase ends there).
+    pub fast_retreats: usize,
     /// The onset search ended early on a minimisation that neither minimiser resolved; the
     /// packing is the certified one closest to onset met before.
     pub unresolved_onset: bool,
@@ -204,6 +207,7 @@ const MAX_RESTARTS: usize = 4;
 struct Tally {
     rejected_hypostatic: usize,
     branch_restarts: usize,
+    fast_retreats: usize,
     unresolved_onset: bool,
 }
 
@@ -341,6 +345,18 @@ pub fn jam(
                 restore(&mut system, b.lowest_jammed().clone());
                 tally.unresolved_onset = true;
                 return done(system, at_u_tol, k + 1, tally);
+            }
+            Err(ProtocolError::Unresolved { .. }) if fast => {
+                // A fast step can land where neither minimiser resolves the state (p = 3 cubes
+                // crystallising at φ ≈ 0.87 pin aligned faces, whose energy has a |θ|^q cusp,
+                // q = 2p/(2p − 1) < 2, so the torque cannot be balanced): treated as an
+                // overshoot, counted (`Jammed::fast_retreats`), and the paper's steps resume
+                // from the last unjammed packing.
+                fast = false;
+                step = params.delta_phi;
+                tally.fast_retreats += 1;
+                phi = compress_from(&mut system, &last_unjammed, step);
+                continue;
             }
             Err(e) => return Err(e),
         };
@@ -524,6 +540,7 @@ fn finish(
         energy_evaluations: system.counters.evaluations - start_evals,
         rejected_hypostatic: tally.rejected_hypostatic,
         branch_restarts: tally.branch_restarts,
+        fast_retreats: tally.fast_retreats,
         unresolved_onset: tally.unresolved_onset,
         system,
     })

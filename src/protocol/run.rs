@@ -56,6 +56,7 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
     extra.insert("compression_steps".into(), j.steps.into());
     extra.insert("rejected_hypostatic".into(), j.rejected_hypostatic.into());
     extra.insert("branch_restarts".into(), j.branch_restarts.into());
+    extra.insert("fast_retreats".into(), j.fast_retreats.into());
     extra.insert("unresolved_onset".into(), j.unresolved_onset.into());
     extra.insert(
         "contact_fallbacks".into(),

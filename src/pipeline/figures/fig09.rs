@@ -93,6 +93,9 @@ fn compute(ctx: &Context) -> Result<Computed> {
         };
         let mut rows = Vec::new();
         for ((e, req), p) in entries.iter().zip(&reqs).zip(packings) {
+            let Some(p) = p else {
+                continue; // failed: listed in the failures table
+            };
             let a = analyze(p, &opts).map_err(|err| anyhow!("fig9 {}: {err}", e.label()))?;
             let r = &a.report;
             let (Some(nq_a), Some(nq_b)) = (r.n_quartic_perturbation, r.n_quartic_rank) else {

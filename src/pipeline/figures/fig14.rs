@@ -89,7 +89,11 @@ fn compute(ctx: &Context) -> Result<Computed> {
         for (e, group) in entries.iter().zip(packings.chunks(seeds)) {
             let shape = e.shape()?;
             let (mut k, mut infinite, mut z) = (Vec::new(), 0, 0.0);
-            for p in group {
+            let group: Vec<&crate::io::Packing> = group.iter().flatten().collect();
+            if group.is_empty() {
+                continue; // every seed failed: listed in the failures table
+            }
+            for p in &group {
                 let state = State::new(p).map_err(|err| anyhow!("fig14 {}: {err}", e.label()))?;
                 z += state.network.z / group.len() as f64;
                 for c in contact_curvatures(&shape, &state.sub.orient, &state.sub_contacts) {
