@@ -24,8 +24,17 @@ pub struct Interaction {
 /// U, F, τ of a solved contact between particles centred at `center_i` and `center_j`
 /// (the same centres the contact was solved for).
 pub fn interaction(c: &Contact, center_i: &Vector3<f64>, center_j: &Vector3<f64>) -> Interaction {
+    let mut it = central_interaction(c);
+    it.torque_i = (c.point - center_i).cross(&it.force_i);
+    it.torque_j = (c.point - center_j).cross(&it.force_j);
+    it
+}
+
+/// U and F of a solved contact whose point lies on the line of centres along n (two spheres),
+/// where both torques vanish exactly: l_i and l_j are parallel to F.
+pub fn central_interaction(c: &Contact) -> Interaction {
+    let z = Vector3::zeros();
     if c.eta >= 1.0 {
-        let z = Vector3::zeros();
         return Interaction {
             energy: 0.0,
             force_i: z,
@@ -37,12 +46,11 @@ pub fn interaction(c: &Contact, center_i: &Vector3<f64>, center_j: &Vector3<f64>
     let e2 = c.eta * c.eta;
     let zeta = 1.0 - e2;
     let force_i = c.normal * (2.0 * e2 * zeta / c.r_dot_n);
-    let force_j = -force_i;
     Interaction {
         energy: 0.5 * zeta * zeta,
         force_i,
-        torque_i: (c.point - center_i).cross(&force_i),
-        force_j,
-        torque_j: (c.point - center_j).cross(&force_j),
+        torque_i: z,
+        force_j: -force_i,
+        torque_j: z,
     }
 }

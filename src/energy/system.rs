@@ -12,7 +12,7 @@ use crate::contact::broad_phase::{obb_overlap, NeighborList, PairImage};
 use crate::contact::{
     certainly_apart, contact, contact_spheres, ContactError, SolverSettings, WarmStart,
 };
-use crate::energy::pair::{interaction, Interaction};
+use crate::energy::pair::{central_interaction, interaction, Interaction};
 use crate::geometry::{PeriodicBox, Pose, Shape};
 use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
@@ -290,49 +290,60 @@ impl System {
                     pair: *p,
                     eta: c.eta,
                     r,
-                    interaction: interaction(&c, &centers[i], &cj),
+                    interaction: if closed_sphere {
+                        central_interaction(&c)
+                    } else {
+                        interaction(&c, &centers[i], &cj)
+                    },
                     point: c.point,
                     normal: c.normal,
                 });
             }
             Ok(())
         };
+        // Every pair is solved even after an error (the first one in list order is returned),
+        // so the warm starts left behind do not depend on how the list was split.
         let run = |(pairs, warm): (&[PairImage], &mut [Option<WarmStart>]), out: &mut Chunk| {
             out.contacts.clear();
             out.solves = 0;
             out.fallbacks = 0;
-            out.error = pairs
-                .iter()
-                .zip(warm.iter_mut())
-                .try_for_each(|(p, w)| solve(p, w, out))
-                .err();
+            out.error = None;
+            for (p, w) in pairs.iter().zip(warm.iter_mut()) {
+                if let Err(e) = solve(p, w, out) {
+                    out.error.get_or_insert(e);
+                }
+            }
         };
-        let n_chunks = list.pairs.len().div_ceil(CHUNK);
-        self.chunks.resize_with(n_chunks, Chunk::default);
         if rayon::current_num_threads() > 1 {
+            let n_chunks = list.pairs.len().div_ceil(CHUNK);
+            self.chunks.resize_with(n_chunks, Chunk::default);
             list.pairs
                 .par_chunks(CHUNK)
                 .zip(self.warm.par_chunks_mut(CHUNK))
                 .zip(self.chunks.par_iter_mut())
                 .for_each(|(job, out)| run(job, out));
         } else {
-            // one thread: a plain loop (rayon's hand-off costs ~50 µs per evaluation)
-            list.pairs
-                .chunks(CHUNK)
-                .zip(self.warm.chunks_mut(CHUNK))
-                .zip(self.chunks.iter_mut())
-                .for_each(|(job, out)| run(job, out));
+            // one thread: one chunk in a plain loop (rayon's hand-off costs ~50 µs per
+            // evaluation), whose contacts become `found` without a copy
+            self.chunks.resize_with(1, Chunk::default);
+            run((&list.pairs, &mut self.warm), &mut self.chunks[0]);
         }
-        self.found.clear();
+        if let [one] = &mut self.chunks[..] {
+            std::mem::swap(&mut self.found, &mut one.contacts);
+        } else {
+            self.found.clear();
+            for c in &self.chunks {
+                self.found.extend_from_slice(&c.contacts);
+            }
+        }
         for c in &self.chunks {
             self.counters.solves += c.solves;
             self.counters.fallbacks += c.fallbacks;
-            if let Some(err) = &c.error {
-                return Err(err.clone());
-            }
-            self.found.extend_from_slice(&c.contacts);
         }
-        Ok(())
+        match self.chunks.iter().find_map(|c| c.error.as_ref()) {
+            Some(err) => Err(err.clone()),
+            None => Ok(()),
+        }
     }
 
     /// Solves every candidate pair; returns the overlapping ones in list order.
