@@ -69,16 +69,18 @@ fn get(t: &[survey::ShapeMean], p: f64, w1: f64, w2: f64) -> &survey::ShapeMean 
 const DPHI: f64 = 0.01;
 
 /// C4 above which a superball packing counts as cubatically ordered, not maximally random: the
-/// isotropic baseline at N = 128 is 0.05 ± 0.01, and disordered Protocol 1 packings stay below
-/// about 0.45 (report, Fig. 4).
+/// isotropic baseline at N = 128 is 0.05 ± 0.01, disordered Protocol 1 packings reach about
+/// 0.57 (p = 2) and ordered ones 0.8–0.9 (quick fig3 table).
 const ORDERED_C4: f64 = 0.6;
 
 /// Jiao et al.: φ_MRJ of superballs rises away from p = 1 on both sides (slopes 0.229 for
 /// p → 1⁺, −0.113 for p → 1⁻), and z plateaus near 8.15 for p ≥ 1.4 (hypostatic, 2 d_f = 12).
 /// The plateau is a property of their MRJ (disordered) packings, so z is compared only where
 /// ours are disordered: at N = 128 the p = 3 superballs order cubatically (C4 ≈ 0.8–0.9, the
-/// rise of C4 with p of Fig. 4), and an ordered packing is not an MRJ one. p = 1.5 and 2 must
-/// be compared.
+/// rise of C4 with p of Fig. 4), and so may a p = 2 one (C4 = 0.80 for seed 2019 with engine
+/// 0.1.0+032fd03c9320); an ordered packing is not an MRJ one. Order is a property of each
+/// packing, so each is classified by its own C4 and the disordered ones are compared; p = 1.5
+/// and 2 must have some.
 #[test]
 fn superballs_follow_jiao_et_al() {
     let all = rows("fig3");
@@ -95,16 +97,16 @@ fn superballs_follow_jiao_et_al() {
     }
     let mut compared = vec![];
     for p in [1.5, 2.0, 3.0] {
-        let c4: Vec<f64> = all
+        let z: Vec<f64> = all
             .iter()
-            .filter(|r| r.p == p && r.w1 == 1.0 && r.w2 == 1.0)
-            .map(|r| r.c4)
+            .filter(|r| r.p == p && r.w1 == 1.0 && r.w2 == 1.0 && r.c4 <= ORDERED_C4)
+            .map(|r| r.z)
             .collect();
-        if c4.iter().sum::<f64>() / c4.len() as f64 > ORDERED_C4 {
+        if z.is_empty() {
             continue;
         }
-        let z = get(&t, p, 1.0, 1.0).z.0;
-        // 8.15 at N ≈ 10³; ±0.6 covers N = 128 and two seeds (σ_z ≈ 0.2 per seed)
+        let z = z.iter().sum::<f64>() / z.len() as f64;
+        // 8.15 at N ≈ 10³; ±0.6 covers N = 128 and one or two seeds (σ_z ≈ 0.2 per seed: 3σ)
         assert!((z - 8.15).abs() < 0.6, "p = {p}: z = {z}");
         compared.push(p);
     }

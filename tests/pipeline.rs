@@ -161,7 +161,7 @@ fn shards_merged_equal_one_whole_run() {
     let reqs = survey::requests(&w, &superjam::pipeline::catalogue::smoke()).unwrap();
     let keys: Vec<_> = reqs
         .iter()
-        .map(|r| superjam::protocol::run::cache_key(r).unwrap())
+        .map(|r| superjam::pipeline::cached::cache_key(r).unwrap())
         .collect();
     // The split follows the cache keys, which change with the engine version: take the fewest
     // shards that give every shard a part and none the whole (a real split).
@@ -203,8 +203,9 @@ fn shards_merged_equal_one_whole_run() {
 }
 
 /// A packing the protocol cannot make (here: a step budget of 1) does not stop the stage: the
-/// table holds the others, `<name>_failures.csv` lists it with the protocol's error, nothing of
-/// it is cached, and a run without failures removes the list.
+/// table holds the others, `<name>_failures.csv` lists it with the protocol's error, the failure
+/// is recorded in the cache (the protocol is deterministic: the next stage or run that asks does
+/// not recompute it), and a run without failures removes the list.
 #[test]
 fn failed_packings_are_listed_not_tabulated() {
     use superjam::protocol::compress::Protocol1Params;
@@ -239,9 +240,16 @@ fn failed_packings_are_listed_not_tabulated() {
     assert_eq!(failures.len(), 1);
     assert_eq!(failures[0].seed, bad[0].seed);
     assert!(failures[0].error.contains("step"), "{}", failures[0].error);
-    // retried (not cached) on the next run, and the list goes once nothing fails
-    let again = survey::measure_table(&c, "probe", &reqs, count).unwrap();
-    assert_eq!(again.batch.unwrap().failed, 1);
+    // recorded: the next run computes nothing and lists it again; the list goes once nothing fails
+    let again = survey::measure_table(&c, "probe", &reqs, count)
+        .unwrap()
+        .batch
+        .unwrap();
+    assert_eq!((again.computed, again.cached, again.failed), (0, 2, 1));
+    assert_eq!(
+        survey::read_failures(&c, "probe").unwrap()[0].error,
+        failures[0].error
+    );
     survey::measure_table(&c, "probe", &good, count).unwrap();
     assert!(survey::read_failures(&c, "probe").unwrap().is_empty());
     assert!(!survey::failures_path(&c, "probe").exists());

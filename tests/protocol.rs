@@ -3,8 +3,9 @@
 
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
+use superjam::pipeline::cached::{cache_key, pack_cached};
 use superjam::protocol::compress::Protocol1Params;
-use superjam::protocol::run::{cache_key, pack, pack_cached, PackRequest};
+use superjam::protocol::run::{pack, PackRequest};
 use superjam::protocol::search::SearchMethod;
 
 fn req(spec: ShapeSpec, n: usize, seed: u64) -> PackRequest {

@@ -4,8 +4,9 @@
 use super::shape_cmd::ShapeSpecArgs;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, LbfgsParams, Method};
+use crate::pipeline::cached::pack_cached;
 use crate::protocol::compress::Protocol1Params;
-use crate::protocol::run::{pack_cached, PackRequest};
+use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, ValueEnum};

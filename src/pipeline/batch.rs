@@ -7,8 +7,9 @@
 //! falls in residue class K − 1 modulo N, so the split does not depend on which stage asks, and
 //! the shards' caches merge into one ([`crate::io::Cache::merge_from`]).
 
+use super::cached::{cache_key, lookup, pack_and_store, Cached};
 use crate::io::{Cache, CacheKey, Packing};
-use crate::protocol::run::{cache_key, pack, PackRequest};
+use crate::protocol::run::PackRequest;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -53,11 +54,12 @@ impl FromStr for Shard {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BatchReport {
     pub requested: usize,
-    /// Answered from the cache.
+    /// Answered from the cache (packings and recorded failures).
     pub cached: usize,
     /// Computed now.
     pub computed: usize,
-    /// Computed now and failed (the protocol reported an error: not cached, retried next run).
+    /// Failed, now or in an earlier run (the protocol reported an error; recorded in the cache,
+    /// see [`super::cached::pack_and_store`]).
     pub failed: usize,
     /// Left to other shards.
     pub skipped: usize,
@@ -74,10 +76,10 @@ pub enum Slot {
     Elsewhere,
 }
 
-/// Answers `requests` in order. Packings that fail are logged and returned as
-/// [`Slot::Failed`] after the others have finished and been cached (a stage then tabulates the
-/// rest and lists the failures); an error of the batch itself (cache key, cache read) is an
-/// `Err`. `show_progress` draws a progress bar (count, rate, ETA) on stderr.
+/// Answers `requests` in order. Packings that fail (now, or recorded by an earlier run) are
+/// logged and returned as [`Slot::Failed`] after the others have finished and been cached (a
+/// stage then tabulates the rest and lists the failures); an error of the batch itself (cache
+/// key, cache read or write) is an `Err`. `show_progress` draws a progress bar (count, rate, ETA) on stderr.
 pub fn run(
     label: &str,
     requests: &[PackRequest],
@@ -97,17 +99,31 @@ pub fn run(
         .context("cache key")?;
     let mut out: Vec<Slot> = Vec::with_capacity(requests.len());
     let mut todo = Vec::new();
+    let mut failures = Vec::new();
+    let describe = |k: usize, e: &str| {
+        let r = &requests[k];
+        format!(
+            "p = {} axes {:?} seed {}: {e}",
+            r.shape.p, r.shape.axes, r.seed
+        )
+    };
     for (k, key) in keys.iter().enumerate() {
-        out.push(match cache.get::<Packing>(key)? {
-            Some(p) => {
+        out.push(match lookup(cache, &requests[k])? {
+            Cached::Packing(p) => {
                 report.cached += 1;
-                Slot::Done(Box::new(p))
+                Slot::Done(p)
             }
-            None if shard.is_some_and(|s| !s.owns(key)) => {
+            Cached::Failure(e) => {
+                report.cached += 1;
+                report.failed += 1;
+                failures.push(describe(k, &format!("{e} (recorded)")));
+                Slot::Failed(e)
+            }
+            Cached::Miss if shard.is_some_and(|s| !s.owns(key)) => {
                 report.skipped += 1;
                 Slot::Elsewhere
             }
-            None => {
+            Cached::Miss => {
                 todo.push(k);
                 Slot::Elsewhere
             }
@@ -129,12 +145,7 @@ pub fn run(
     let results: Vec<(usize, Result<Packing>)> = todo
         .par_iter()
         .map(|&k| {
-            let r = pack(&requests[k], |_| {})
-                .map_err(anyhow::Error::from)
-                .and_then(|p| {
-                    cache.put(&keys[k], &p)?;
-                    Ok(p)
-                });
+            let r = pack_and_store(cache, &requests[k], |_| {}).map_err(anyhow::Error::from);
             if let Ok(p) = &r {
                 if let (true, Some(s)) = (show_progress, &p.summary) {
                     log(
@@ -156,7 +167,6 @@ pub fn run(
         })
         .collect();
     bar.finish_and_clear();
-    let mut failures = Vec::new();
     for (k, r) in results {
         out[k] = match r {
             Ok(p) => {
@@ -165,10 +175,7 @@ pub fn run(
             }
             Err(e) => {
                 report.failed += 1;
-                failures.push(format!(
-                    "p = {} axes {:?} seed {}: {e:#}",
-                    requests[k].shape.p, requests[k].shape.axes, requests[k].seed
-                ));
+                failures.push(describe(k, &format!("{e:#}")));
                 Slot::Failed(format!("{e:#}"))
             }
         };
@@ -176,8 +183,8 @@ pub fn run(
     report.wall_s = t0.elapsed().as_secs_f64();
     if !failures.is_empty() {
         eprintln!(
-            "warning: {label}: {} of {} packings failed (the others are cached; the table \
-             leaves the failed ones out and lists them in {label}_failures.csv):\n  {}",
+            "warning: {label}: {} of {} packings failed (recorded in the cache with the others; \
+             the table leaves them out and lists them in {label}_failures.csv):\n  {}",
             failures.len(),
             requests.len(),
             failures.join("\n  ")

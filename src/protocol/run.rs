@@ -1,11 +1,11 @@
 //! One packing from a request: the initial state, Protocol 1, and the packing file with its
-//! summary, through the content-addressed cache (`io::cache`) so that finished packings are never
-//! recomputed and an interrupted batch resumes where it stopped.
+//! summary. `pipeline::cached` runs requests through the content-addressed cache, so that
+//! finished packings are never recomputed and an interrupted batch resumes where it stopped.
 
 use super::compress::{jam, Progress, Protocol1Params, ProtocolError};
 use super::init::{random_dilute, InitError};
 use crate::geometry::{Pose, Shape, ShapeSpec};
-use crate::io::{Cache, CacheError, CacheKey, Packing, ProtocolRecord, Summary};
+use crate::io::{Packing, ProtocolRecord, Summary};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -27,8 +27,6 @@ pub enum PackError {
     Init(#[from] InitError),
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
-    #[error(transparent)]
-    Cache(#[from] CacheError),
 }
 
 /// Runs the request: Protocol 1 from a random dilute state, returning the packing with summary.
@@ -81,24 +79,4 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
         extra,
     };
     Ok(Packing::new(&shape, j.system.pbc.length(), req.seed, record, &poses).with_summary(summary))
-}
-
-/// The cache key of a request (inputs and engine version).
-pub fn cache_key(req: &PackRequest) -> Result<CacheKey, CacheError> {
-    CacheKey::new("protocol1-packing", req)
-}
-
-/// `pack` through the cache: returns the packing and whether it came from the cache.
-pub fn pack_cached(
-    cache: &Cache,
-    req: &PackRequest,
-    progress: impl FnMut(&Progress),
-) -> Result<(Packing, bool), PackError> {
-    let key = cache_key(req)?;
-    if let Some(p) = cache.get::<Packing>(&key)? {
-        return Ok((p, true));
-    }
-    let p = pack(req, progress)?;
-    cache.put(&key, &p)?;
-    Ok((p, false))
 }
