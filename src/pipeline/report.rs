@@ -117,8 +117,13 @@ fn scale_line(rows: &[Row]) -> String {
     )
 }
 
-fn pm(x: (f64, f64), digits: usize) -> String {
-    format!("{:.*} ± {:.*}", digits, x.0, digits, x.1)
+/// Mean ± standard deviation over `seeds` seeds (a single seed has no deviation to show).
+fn pm(x: (f64, f64), digits: usize, seeds: usize) -> String {
+    if seeds == 1 {
+        format!("{:.*} (1 seed)", digits, x.0)
+    } else {
+        format!("{:.*} ± {:.*}", digits, x.0, digits, x.1)
+    }
 }
 
 fn find(means: &[ShapeMean], p: f64, w1: f64, w2: f64) -> Option<&ShapeMean> {
@@ -151,8 +156,8 @@ fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
             m.w2,
             m.family.label(),
             x,
-            pm(m.phi, 4),
-            pm(m.z, 2)
+            pm(m.phi, 4, m.seeds),
+            pm(m.z, 2, m.seeds)
         )?;
     }
     writeln!(w)?;
@@ -170,7 +175,7 @@ fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
                 note => format!("{} {} ({}; {note})", r.quantity, r.value, r.source),
             })
             .collect();
-        writeln!(w, "- Spheres: ours φ_J = {}; published: {}. A finite-N packing jams lower (O'Hern et al. 2003: ⟨φ_J⟩ approaches φ* from below as N grows), and quasistatic compression sits at the low end of the protocol range.", pm(s.phi, 4), published.join("; "))?;
+        writeln!(w, "- Spheres: ours φ_J = {}; published: {}. A finite-N packing jams lower (O'Hern et al. 2003: ⟨φ_J⟩ approaches φ* from below as N grows), and quasistatic compression sits at the low end of the protocol range.", pm(s.phi, 4, s.seeds), published.join("; "))?;
         for (p, lit, side) in [(1.25, 0.229, "p → 1⁺"), (0.85, -0.113, "p → 1⁻")] {
             if let Some(b) = find(&means, p, 1.0, 1.0) {
                 let slope = (b.phi.0 - s.phi.0) / (p - 1.0);
@@ -191,7 +196,7 @@ fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
             }
         }
         if let Some(pr) = find(&means, 1.0, 1.0, 1.25) {
-            writeln!(w, "- Spheroids: φ_J rises from the sphere (prolate w = 1.25: {}), the cusp Donev et al. describe.", pm(pr.phi, 4))?;
+            writeln!(w, "- Spheroids: φ_J rises from the sphere (prolate w = 1.25: {}), the cusp Donev et al. describe.", pm(pr.phi, 4, pr.seeds))?;
         }
     }
     writeln!(w, "- Deviation: `data/reference/literature.csv` holds Donev et al.'s and Jiao et al.'s statements and sphere values, not their curves; the figure draws what it holds (sphere points and Jiao et al.'s slopes at p = 1), not digitised curves.\n")?;
@@ -210,8 +215,8 @@ fn fig5(ctx: &Context, w: &mut String) -> Result<()> {
     if let Some(t) = top.filter(|t| t.phi.0 > PHI_ORDERED) {
         writeln!(
             w,
-            "- Deviation: the largest φ_J, {} for {} {} at 𝒜 = {:.3}, is far above the paper's peak of 0.70–0.74 and scatters between seeds: cube-like shapes can order during compression at this small N (their cubatic C4: {}; Fig. 4).",
-            pm(t.phi, 4),
+            "- Deviation: the largest φ_J, {} for {} {} at 𝒜 = {:.3}, is far above the paper's peak of 0.70–0.74: cube-like shapes can order during compression at this small N (their cubatic C4: {}; Fig. 4).",
+            pm(t.phi, 4, t.seeds),
             t.family.label(),
             super::catalogue::Entry::new(t.p, t.w1, t.w2).name(),
             t.asphericity,
@@ -230,7 +235,7 @@ fn fig5(ctx: &Context, w: &mut String) -> Result<()> {
         writeln!(
             w,
             "- Peak (excluding φ_J > {PHI_ORDERED}): φ_J = {} at 𝒜 = {:.3} ({} {}); paper 0.70–0.74 near 𝒜 ≈ 0.05.",
-            pm(peak.phi, 4),
+            pm(peak.phi, 4, peak.seeds),
             peak.asphericity,
             peak.family.label(),
             super::catalogue::Entry::new(peak.p, peak.w1, peak.w2).name()
