@@ -4,7 +4,8 @@
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
 use superjam::pipeline::cached::{cache_key, pack_cached};
-use superjam::protocol::compress::Protocol1Params;
+use superjam::protocol::compress::{jam, Protocol1Params};
+use superjam::protocol::init::random_dilute;
 use superjam::protocol::run::{pack, PackRequest};
 use superjam::protocol::search::SearchMethod;
 
@@ -116,21 +117,33 @@ fn secant_and_bisection_find_the_same_kind_of_packing() {
     );
 }
 
-/// Same packing, bit for bit, with 1 and 2 threads.
+/// Same packing, bit for bit, with 1 and 2 threads: through `pack`, and through `jam` with the
+/// pair loop forced parallel (at this N it would run sequentially on its own).
 #[test]
 fn packings_are_deterministic_across_thread_counts() {
     let ellipsoid = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap().spec();
+    let in_pool = |t: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap()
+    };
     for r in [req(sphere(), 32, 7), req(ellipsoid, 24, 3)] {
-        let run = |t| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .unwrap()
-                .install(|| pack(&r, |_| {}).unwrap())
-        };
+        let run = |t| in_pool(t).install(|| pack(&r, |_| {}).unwrap());
         let (a, b) = (run(1), run(2));
         assert_eq!(a.particles, b.particles);
         assert_eq!(a.box_length.to_bits(), b.box_length.to_bits());
+        let forced = |t| {
+            in_pool(t).install(|| {
+                let shape = Shape::try_from(r.shape).unwrap();
+                let mut s = random_dilute(&shape, r.n, r.params.phi_init, r.seed).unwrap();
+                s.parallel_min_pairs = Some(0);
+                let j = jam(s, &r.params, |_| {}).unwrap();
+                (j.phi.to_bits(), j.system.centers, j.system.orient)
+            })
+        };
+        let (a, b) = (forced(1), forced(2));
+        assert_eq!(a, b);
     }
 }
 

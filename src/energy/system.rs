@@ -53,6 +53,10 @@ pub struct System {
     /// Length ℓ scaling rotation vectors (ξ = ℓθ); default: the smallest semi-axis (the paper's a).
     pub rot_length: f64,
     pub counters: Counters,
+    /// Fewest candidate pairs for which an evaluation is split across threads; `None` for the
+    /// measured default (`solve_pairs`). The results are the same bits either way; tests set
+    /// `Some(0)` to run the parallel loop on small systems.
+    pub parallel_min_pairs: Option<usize>,
     skin: f64,
     list: Option<NeighborList>,
     warm: Vec<Option<WarmStart>>,
@@ -67,6 +71,10 @@ pub struct System {
 /// Pairs per chunk of the parallel pair loop. The results do not depend on it: every pair is
 /// solved independently and the chunks are joined in list order.
 const CHUNK: usize = 256;
+
+/// Fewest candidate pairs for which a superellipsoid evaluation is split across threads by
+/// default (see `solve_pairs`).
+const PARALLEL_MIN_PAIRS: usize = 4 * CHUNK;
 
 /// One chunk's outcome in an evaluation.
 #[derive(Clone, Debug, Default)]
@@ -93,6 +101,7 @@ impl System {
             settings: SolverSettings::default(),
             rot_length: a,
             counters: Counters::default(),
+            parallel_min_pairs: None,
             skin: 0.3 * a,
             list: None,
             warm: vec![],
@@ -314,7 +323,18 @@ impl System {
                 }
             }
         };
-        if rayon::current_num_threads() > 1 {
+        // In parallel only where it pays (benches/system.rs, two threads against one): never for
+        // the closed sphere form (~10 ns a pair; rayon's hand-off and merging the chunks cost
+        // more at every N measured: 27 against 59 µs at N = 400, 253 against 401 µs at 3200), for
+        // superellipsoid lists of ≥ 4 chunks (N = 400: ellipsoids 234 → 172 µs, superballs
+        // p = 1.5 263 → 205 µs) but not below (N = 100: 60 against 74 µs).
+        let min_pairs = self.parallel_min_pairs.unwrap_or(if closed_sphere {
+            usize::MAX
+        } else {
+            PARALLEL_MIN_PAIRS
+        });
+        let parallel = rayon::current_num_threads() > 1 && list.pairs.len() >= min_pairs;
+        if parallel {
             let n_chunks = list.pairs.len().div_ceil(CHUNK);
             self.chunks.resize_with(n_chunks, Chunk::default);
             list.pairs
@@ -323,8 +343,7 @@ impl System {
                 .zip(self.chunks.par_iter_mut())
                 .for_each(|(job, out)| run(job, out));
         } else {
-            // one thread: one chunk in a plain loop (rayon's hand-off costs ~50 µs per
-            // evaluation), whose contacts become `found` without a copy
+            // sequential: one chunk in a plain loop, whose contacts become `found` without a copy
             self.chunks.resize_with(1, Chunk::default);
             run((&list.pairs, &mut self.warm), &mut self.chunks[0]);
         }
@@ -485,6 +504,7 @@ mod tests {
                 .unwrap()
                 .install(|| {
                     let mut s = dense_system(1.5, [0.6, 1.0, 1.8], 60, 9.0, 4);
+                    s.parallel_min_pairs = Some(0);
                     let mut g = vec![0.0; 6 * 60];
                     let u = s.energy_grad(&mut g).unwrap();
                     (
@@ -494,5 +514,18 @@ mod tests {
                 })
         };
         assert_eq!(run(1), run(2));
+    }
+
+    /// The default threshold: a dense N = 400 superellipsoid system goes parallel (its list is
+    /// longer), an N = 60 one and spheres do not; the bits agree either way (test above).
+    #[test]
+    fn parallel_threshold_is_met_by_n400_superellipsoids() {
+        let mut s = dense_system(1.5, [0.6, 1.0, 1.8], 400, 17.0, 4);
+        s.energy().unwrap();
+        let pairs = s.list.as_ref().unwrap().pairs.len();
+        assert!(pairs >= PARALLEL_MIN_PAIRS, "{pairs} pairs");
+        let mut small = dense_system(1.5, [0.6, 1.0, 1.8], 60, 9.0, 4);
+        small.energy().unwrap();
+        assert!(small.list.as_ref().unwrap().pairs.len() < PARALLEL_MIN_PAIRS);
     }
 }
