@@ -423,3 +423,39 @@ fn cli_analyze_prints_the_report_and_writes_tables() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+/// The spectrum has the same bits whatever the size of the rayon pool: faer's decomposition is
+/// split a fixed number of ways (`DECOMPOSITION_THREADS`), not by the pool (which moved fig9's λ
+/// by 7e-8 relative between one and two threads). A symmetric matrix of fig9's size at N = 128
+/// (d_f = 6, 120 non-rattlers), entries from a fixed LCG.
+#[test]
+fn spectrum_is_deterministic_across_thread_counts() {
+    let n = 720;
+    let mut state = 12345u64;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut m = faer::Mat::<f64>::zeros(n, n);
+    for c in 0..n {
+        for r in 0..=c {
+            let x = next();
+            m[(r, c)] = x;
+            m[(c, r)] = x;
+        }
+    }
+    let run = |t| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap()
+            .install(|| {
+                let s = spectrum(&m, 6).unwrap();
+                let v: Vec<u64> = (0..n).map(|k| s.vectors[(k, n / 2)].to_bits()).collect();
+                (s.values.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), v)
+            })
+    };
+    assert_eq!(run(1), run(2));
+}

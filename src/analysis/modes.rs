@@ -70,6 +70,7 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
             }
         }
     }
+    fixed_parallelism();
     let evd = md
         .self_adjoint_eigen(Side::Lower)
         .map_err(|e| AnalysisError::Numerical(format!("eigendecomposition: {e:?}")))?;
@@ -308,8 +309,9 @@ pub fn quartic_by_perturbation(
     let mut curves = vec![];
     let mut run = 0;
     let mut complete = false;
-    // modes in batches of 2 (one per core) keep the stop rule exact up to one extra mode
-    let batch = rayon::current_num_threads().max(1);
+    // modes in batches of 2 (one per core) keep the stop rule exact up to one extra mode; the
+    // batch is fixed, not the thread count, so that the modes probed do not depend on it
+    let batch = 2;
     let mut k = 0;
     while k < limit {
         let chunk: Vec<(usize, usize)> =
@@ -609,4 +611,15 @@ pub fn network_energy(
         parts.iter().map(|p| p.0).sum(),
         parts.iter().map(|p| p.1).sum(),
     ))
+}
+/// Threads faer splits a decomposition into: fixed, so that eigenvalues and eigenvectors have
+/// the same bits whatever the size of the rayon pool (faer's default follows the pool, and its
+/// blocked reductions then round differently: fig9's λ moved by 7e-8 relative between one and two
+/// threads). The split is only the work's partition; a smaller pool runs the parts in turn.
+pub(crate) const DECOMPOSITION_THREADS: usize = 2;
+
+/// Sets faer's global parallelism to [`DECOMPOSITION_THREADS`] (before every decomposition, so
+/// that no other caller's setting leaks in).
+pub(crate) fn fixed_parallelism() {
+    faer::set_global_parallelism(faer::Par::rayon(DECOMPOSITION_THREADS));
 }

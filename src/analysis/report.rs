@@ -365,6 +365,7 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
     let mut step_study = vec![];
     for &h in &opts.step_study {
         let other = dynamical_matrix(&state, h)?;
+        super::modes::fixed_parallelism();
         let vals = other
             .m
             .self_adjoint_eigenvalues(Side::Lower)
