@@ -612,6 +612,7 @@ pub fn network_energy(
         parts.iter().map(|p| p.1).sum(),
     ))
 }
+
 /// Threads faer splits a decomposition into: fixed, so that eigenvalues and eigenvectors have
 /// the same bits whatever the size of the rayon pool (faer's default follows the pool, and its
 /// blocked reductions then round differently: fig9's λ moved by 7e-8 relative between one and two

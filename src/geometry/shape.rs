@@ -385,7 +385,7 @@ impl Shape {
 
     /// The surface point whose outward normal is the body direction n (the support point).
     pub fn support_point(&self, n: &Vector3<f64>) -> Vector3<f64> {
-        self.support_grad_hess(n).1
+        self.support_jet(n).point
     }
 }
 

@@ -7,7 +7,7 @@
 //! falls in residue class K − 1 modulo N, so the split does not depend on which stage asks, and
 //! the shards' caches merge into one ([`crate::io::Cache::merge_from`]).
 
-use super::cached::{cache_key, lookup, pack_and_store, Cached};
+use super::cached::{cache_key, lookup, pack_and_store, Cached, CachedError};
 use crate::io::{Cache, CacheKey, Packing};
 use crate::protocol::run::PackRequest;
 use anyhow::{Context, Result};
@@ -79,7 +79,8 @@ pub enum Slot {
 /// Answers `requests` in order. Packings that fail (now, or recorded by an earlier run) are
 /// logged and returned as [`Slot::Failed`] after the others have finished and been cached (a
 /// stage then tabulates the rest and lists the failures); an error of the batch itself (cache
-/// key, cache read or write) is an `Err`. `show_progress` draws a progress bar (count, rate, ETA) on stderr.
+/// key, cache read or write) is an `Err`, after the others have finished. `show_progress` draws
+/// a progress bar (count, rate, ETA) on stderr.
 pub fn run(
     label: &str,
     requests: &[PackRequest],
@@ -142,10 +143,10 @@ pub fn run(
         .progress_chars("=> "),
     );
     bar.set_prefix(label.to_string());
-    let results: Vec<(usize, Result<Packing>)> = todo
+    let results: Vec<(usize, Result<Packing, CachedError>)> = todo
         .par_iter()
         .map(|&k| {
-            let r = pack_and_store(cache, &requests[k], |_| {}).map_err(anyhow::Error::from);
+            let r = pack_and_store(cache, &requests[k], |_| {});
             if let Ok(p) = &r {
                 if let (true, Some(s)) = (show_progress, &p.summary) {
                     log(
@@ -167,16 +168,22 @@ pub fn run(
         })
         .collect();
     bar.finish_and_clear();
+    // the cache failing is the batch's error, not a packing that cannot be made
+    let mut cache_error = None;
     for (k, r) in results {
         out[k] = match r {
             Ok(p) => {
                 report.computed += 1;
                 Slot::Done(Box::new(p))
             }
+            Err(CachedError::Cache(e)) => {
+                cache_error.get_or_insert(e);
+                Slot::Elsewhere
+            }
             Err(e) => {
                 report.failed += 1;
-                failures.push(describe(k, &format!("{e:#}")));
-                Slot::Failed(format!("{e:#}"))
+                failures.push(describe(k, &e.to_string()));
+                Slot::Failed(e.to_string())
             }
         };
     }
@@ -189,6 +196,9 @@ pub fn run(
             requests.len(),
             failures.join("\n  ")
         );
+    }
+    if let Some(e) = cache_error {
+        return Err(e).context(format!("{label}: storing a packing in the cache"));
     }
     Ok((out, report))
 }
