@@ -65,7 +65,7 @@ pub(crate) fn solve(
                 0.5 * (lo + hi) - lam
             }
         };
-        if monitor.converged(dl.abs(), settings.step_tol) || dl == 0.0 {
+        if monitor.converged(dl * dl, settings.step_tol) || dl == 0.0 {
             // finish at the Newton point, with exact u there
             let lam1 = lam + dl;
             let c1 = pi * (1.0 - lam1) + pj * lam1;

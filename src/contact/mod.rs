@@ -160,32 +160,39 @@ pub(crate) type Attempt = Result<Contact, (u32, f64)>;
 /// the quadratic regime (and more in the linear regime of degenerate contacts, where ρ stays
 /// large). The step is accepted once that prediction is below tol², i.e. the returned point and
 /// normal are good to ~tol² relative, not merely the step below tol. A first step (no ρ yet) is
-/// accepted only if it is itself below tol².
+/// accepted only if it is itself below tol². Steps are given squared and the tests are taken on
+/// powers of them (s ρ² ≤ tol² as s⁶ ≤ tol⁴ s_prev⁴): no square root or division on the
+/// iteration's critical path.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct StepMonitor {
-    prev: f64,
-    ratio: f64,
+    prev_sq: f64,
+    last_sq: f64,
 }
 
 impl StepMonitor {
     pub fn new() -> Self {
         StepMonitor {
-            prev: f64::INFINITY,
-            ratio: 0.0,
+            prev_sq: f64::INFINITY,
+            last_sq: f64::INFINITY,
         }
     }
-    pub fn converged(&mut self, step: f64, tol: f64) -> bool {
-        let first = self.prev.is_infinite();
-        self.ratio = if first { 0.0 } else { step / self.prev };
-        self.prev = step;
+    /// Records a step of squared size `step_sq`; true when the iteration has converged.
+    pub fn converged(&mut self, step_sq: f64, tol: f64) -> bool {
+        let first = self.last_sq.is_infinite();
+        self.prev_sq = self.last_sq;
+        self.last_sq = step_sq;
         let tol2 = tol * tol;
-        step <= tol2 || (!first && step <= tol && step * self.ratio * self.ratio <= tol2)
+        let tol4 = tol2 * tol2;
+        step_sq <= tol4
+            || (!first
+                && step_sq <= tol2
+                && step_sq * step_sq * step_sq <= tol4 * self.prev_sq * self.prev_sq)
     }
     /// True when the last two steps shrank by less than a factor 4: Newton is in the linear
     /// regime of a degenerate minimum (objective ~ |y|^e along y, e > 2, where the Newton step is
     /// 1/(e − 1) of the distance), and a longer step along the Newton direction pays.
     pub fn linear(&self) -> bool {
-        self.ratio > 0.25
+        self.prev_sq.is_finite() && self.last_sq > 0.0625 * self.prev_sq
     }
 }
 
@@ -310,7 +317,7 @@ fn solve_in_order(
         });
     }
     let frame = PairFrame::new(shape_i, pose_i, shape_j, pose_j);
-    let rn = frame.r.norm();
+    let rn = frame.r_norm;
     if !rn.is_finite() {
         return Err(ContactError::NonFinite);
     }
@@ -333,15 +340,18 @@ fn solve_in_order(
         kappa
     };
     let frame = frame.scaled(kappa);
+    let inv_kappa = 1.0 / kappa;
     let warm = warm.map(|w| WarmStart {
-        point_rel_j: w.point_rel_j / kappa,
-        eta: w.eta / kappa,
+        point_rel_j: w.point_rel_j * inv_kappa,
+        eta: w.eta * inv_kappa,
         ..*w
     });
     let warm = warm.as_ref();
     if let Some(w) = warm {
-        // the last solution predicts this solve's roots (the pair has moved a little)
-        frame.anchor_roots(w.eta, &frame.frame(&w.point_rel_j), &frame.frame(&w.normal));
+        // The last η predicts this solve's gauge root (the pair has moved a little). The support
+        // roots are anchored where the scale of the direction they take is known: by the
+        // support form at its iterates, by `finish` at the certificate's direction.
+        frame.anchor_gauge(w.eta);
     }
     let mut iterations = 0;
     let mut gap = f64::INFINITY;
@@ -380,7 +390,7 @@ pub(crate) struct Candidate {
     pub eta: f64,
     /// Tangency point X (frame coordinates, relative to j's centre).
     pub point: Vector3<f64>,
-    /// Any normal direction ν with r·ν > 0 (normalised here).
+    /// Any normal direction ν with r·ν > 0, of any length (normalised here).
     pub direction: Vector3<f64>,
     pub lambda: f64,
 }
@@ -400,12 +410,14 @@ pub(crate) fn finish(
         direction: nu,
         lambda,
     } = cand;
-    let normal = nu.normalize();
-    frame.anchor_roots(eta, &point, &normal);
-    let (upper, lower) = frame.bounds(&point, &normal);
+    // The lower bound is scale-free in the direction: it is taken at ν as the method gives it,
+    // where the support form's roots are already anchored.
+    let normal = nu * (1.0 / nu.norm());
+    frame.anchor_roots(eta, &point, &nu);
+    let (upper, lower) = frame.bounds(&point, &nu);
     let gap = (upper - lower) / eta;
     let slack = 32.0 * f64::EPSILON * eta;
-    let tolerance = settings.gap_tol.max(frame.gap_floor());
+    let tolerance = frame.gap_tolerance(settings.gap_tol);
     // A negative gap beyond rounding means inconsistent bounds: never accept it.
     let ok = eta.is_finite() && gap.is_finite() && gap.abs() <= tolerance;
     if !ok {

@@ -17,6 +17,8 @@ pub struct PairFrame<'a> {
     pub rot_i: Matrix3<f64>,
     /// r_ij = r_i − r_j in the frame.
     pub r: Vector3<f64>,
+    /// |r|.
+    pub r_norm: f64,
     /// A length scale of the pair (mean bounding radius) for scale-free step tolerances.
     pub scale: f64,
     /// j's rotation (frame → lab), to report results in the lab frame.
@@ -39,11 +41,13 @@ pub struct PsiEval {
 impl<'a> PairFrame<'a> {
     pub fn new(shape_i: &'a Shape, pose_i: &'a Pose, shape_j: &'a Shape, pose_j: &'a Pose) -> Self {
         let rj = pose_j.rotation();
+        let r = rj.tr_mul(&(pose_i.center - pose_j.center));
         PairFrame {
             shape_i,
             shape_j,
             rot_i: rj.tr_mul(pose_i.rotation()),
-            r: rj.tr_mul(&(pose_i.center - pose_j.center)),
+            r,
+            r_norm: r.norm(),
             scale: 0.5 * (shape_i.bounding_radius() + shape_j.bounding_radius()),
             to_lab: *rj,
             root_hi: AnchoredRoot::new(shape_i.root_h(), shape_i.pow_h()),
@@ -54,8 +58,10 @@ impl<'a> PairFrame<'a> {
 
     /// The same pair with r scaled by 1/κ (the solvers work where η ≈ 1).
     pub fn scaled(self, kappa: f64) -> Self {
+        let inv = 1.0 / kappa;
         PairFrame {
-            r: self.r / kappa,
+            r: self.r * inv,
+            r_norm: self.r_norm * inv,
             ..self
         }
     }
@@ -66,13 +72,19 @@ impl<'a> PairFrame<'a> {
     /// it take their roots by series (`AnchoredRoot::seed`). A poor prediction costs nothing: a
     /// value outside the series' range is computed by `powf`.
     pub fn anchor_roots(&self, eta: f64, x: &Vector3<f64>, n: &Vector3<f64>) {
-        self.root_g.seed(eta);
+        self.anchor_gauge(eta);
         // same p: both support roots are seedable or neither
         if self.root_hj.seedable() {
             let inv_eta = 1.0 / eta;
             self.root_hj.seed(n.dot(x) * inv_eta);
             self.root_hi.seed(n.dot(&(self.r - x)) * inv_eta);
         }
+    }
+
+    /// Anchors the gauge root at a predicted η (the gauge at the tangency point).
+    #[inline]
+    pub fn anchor_gauge(&self, eta: f64) {
+        self.root_g.seed(eta);
     }
 
     /// The gauge f^{1/(2p)} from a value of f (either particle: same p).
@@ -121,19 +133,25 @@ impl<'a> PairFrame<'a> {
     /// η₀ = |r|/(ρ_i + ρ_j), an upper bound of η, attained at the centre-line point x₀ = ρ_j η₀ r̂
     /// where both gauges equal η₀. Returns (η₀, x₀).
     pub fn centre_line(&self) -> (f64, Vector3<f64>) {
-        let d = self.r.norm();
-        let rhat = self.r / d;
+        let d = self.r_norm;
+        let rhat = self.r * (1.0 / d);
         let rho_i = 1.0 / self.gauge_from_f(self.shape_i.f(&self.rot_i.tr_mul(&-rhat)));
         let rho_j = 1.0 / self.gauge_from_f(self.shape_j.f(&rhat));
         let eta0 = d / (rho_i + rho_j);
         (eta0, rhat * (rho_j * eta0))
     }
 
-    /// Rounding floor of the relative certificate gap: 64 ε |r| / a_min, with a_min the smallest
-    /// semi-axis of the pair (see `Diagnostics::tolerance`).
-    pub fn gap_floor(&self) -> f64 {
+    /// The tolerance of the relative certificate gap: `gap_tol`, or its rounding floor
+    /// 64 ε |r| / a_min when that is larger, with a_min the smallest semi-axis of the pair (see
+    /// `Diagnostics::tolerance`). Compared by products: the floor's division only where it rules.
+    pub fn gap_tolerance(&self, gap_tol: f64) -> f64 {
         let amin = self.shape_i.axes().min().min(self.shape_j.axes().min());
-        64.0 * f64::EPSILON * self.r.norm() / amin
+        let floor = 64.0 * f64::EPSILON * self.r_norm;
+        if floor <= gap_tol * amin {
+            gap_tol
+        } else {
+            floor / amin
+        }
     }
 
     /// Certificate at point x and direction n (r·n > 0): η ≤ max(g_i, g_j)(x) and
@@ -267,8 +285,8 @@ fn psi_body(shape: &Shape, y: &Vector3<f64>) -> PsiEval {
     }
 }
 
-/// Solves the symmetric positive semi-definite systems A x = b and A y = c with one LDLᵀ
-/// factorisation, regularising A by 1e-13 of its trace (flat faces and sharp tips make it
+/// Solves the symmetric positive semi-definite systems A x = b and A y = c: by the adjugate
+/// when A is well conditioned, otherwise with one LDLᵀ factorisation, regularising A by 1e-13 of its trace (flat faces and sharp tips make it
 /// singular to working precision), raised if a pivot is still not positive. `None` if A is not
 /// finite.
 #[inline]
@@ -280,6 +298,28 @@ pub fn solve_spd3(
     let tr = a.trace();
     if !tr.is_finite() || tr <= 0.0 {
         return None;
+    }
+    // Well conditioned (det ≥ 1e-6 tr³ bounds κ by 1e6, far above the regularisation): the
+    // adjugate over the determinant, one division, exact to κ ε.
+    let cof = [
+        a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(1, 2)],
+        a[(0, 2)] * a[(1, 2)] - a[(0, 1)] * a[(2, 2)],
+        a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)],
+        a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(0, 2)],
+        a[(0, 1)] * a[(0, 2)] - a[(0, 0)] * a[(1, 2)],
+        a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(0, 1)],
+    ];
+    let det = a[(0, 0)] * cof[0] + a[(0, 1)] * cof[1] + a[(0, 2)] * cof[2];
+    if det >= 1e-6 * tr * tr * tr {
+        let inv = 1.0 / det;
+        let apply = |v: &Vector3<f64>| {
+            Vector3::new(
+                cof[0] * v.x + cof[1] * v.y + cof[2] * v.z,
+                cof[1] * v.x + cof[3] * v.y + cof[4] * v.z,
+                cof[2] * v.x + cof[4] * v.y + cof[5] * v.z,
+            ) * inv
+        };
+        return Some((apply(b), apply(c)));
     }
     let mut mu = 1e-13 * tr;
     for _ in 0..8 {
@@ -349,10 +389,15 @@ mod tests {
         let a = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, -0.2, 0.5, -0.2, 2.0);
         let b = Vector3::new(1.0, -2.0, 0.5);
         let (x, y) = solve_spd3(&a, &b, &a.column(0).into()).unwrap();
-        // The regularisation μ = 1e-13 tr(A) ≈ 9e-13 perturbs the solution by about μ/λ_min
-        // relative (λ_min ≈ 1.5 here), so residuals of ~1e-12 are the method, not rounding.
-        assert!((a * x - b).norm() < 5e-12 * b.norm());
-        assert!((y - Vector3::x()).norm() < 5e-12);
+        // well conditioned (κ ≈ 3): the adjugate, exact to a few κ ε
+        assert!((a * x - b).norm() < 1e-14 * b.norm());
+        assert!((y - Vector3::x()).norm() < 1e-14);
+        // κ = 2e9: LDLᵀ with μ = 1e-13 tr(A) = 3e-13, whose residual μ|x| is the method
+        let a = Matrix3::from_diagonal(&Vector3::new(2.0, 1.0, 1e-9));
+        let b = Vector3::new(1.0, 1.0, 1e-9);
+        let (x, _) = solve_spd3(&a, &b, &b).unwrap();
+        assert!((a * x - b).norm() < 1e-12, "{x}");
+        assert!((x - Vector3::new(0.5, 1.0, 1.0)).norm() < 1e-3, "{x}");
         // rank one: finite, and exact on its range up to the regularisation
         let v = Vector3::new(1.0, 2.0, 2.0);
         let a = v * v.transpose();

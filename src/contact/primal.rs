@@ -110,6 +110,7 @@ fn iterate(
     max_iter: u32,
 ) -> Attempt {
     let ell = frame.scale;
+    let inv_ell2 = 1.0 / (ell * ell);
     let (mut x, mut lam) = start;
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
     let mut gap = f64::INFINITY;
@@ -154,8 +155,9 @@ fn iterate(
         // minimum (−d·w to first order) is smaller than |ψ_i − ψ_j|.
         // (Not on rounding noise: a wrong sign would exclude the solution from the bracket.)
         // The second-order term bounds what the linear estimate misses.
+        // (Both Hessians are positive semi-definite, so their traces bound their norms.)
         let reliable = || {
-            let curv = ei.hess.norm() + ej.hess.norm();
+            let curv = ei.hess.trace() + ej.hess.trace();
             dw.abs() + w.norm_squared() * curv <= 0.5 * e.abs()
         };
         if e.abs() > 64.0 * f64::EPSILON * ei.psi.max(ej.psi)
@@ -182,13 +184,13 @@ fn iterate(
             dx = Vector3::zeros();
             dl = 0.0;
         }
-        let step = dx.norm();
+        let step_sq = dx.norm_squared();
         // Converged in position, or the Newton decrement (the decrease of L the step promises)
         // is below rounding: X is then determined as well as double precision allows (flat
         // faces meeting face to face leave the tangential position free at that level).
         let decrement = -(g + d * dl).dot(&dx);
         let flat = decrement.abs() <= 64.0 * f64::EPSILON * ei.psi.max(ej.psi);
-        if monitor.converged((step / ell).max(dl.abs()), settings.step_tol) || flat {
+        if monitor.converged((step_sq * inv_ell2).max(dl * dl), settings.step_tol) || flat {
             // Quadratic model of L at the Newton point (error cubic in the step), and the
             // gradients there to first order for the normal.
             let l0 = lam * ei.psi + (1.0 - lam) * ej.psi;
@@ -213,7 +215,7 @@ fn iterate(
         // quadratic regime full steps are taken unchecked. In the linear regime of degenerate
         // (flat-face) contacts, extrapolate along dx.
         let lam1 = lam + dl;
-        if step > 1e-3 * ell || monitor.linear() {
+        if step_sq > 1e-6 * ell * ell || monitor.linear() {
             let l_at = |a: f64| {
                 let xt = x + dx * a;
                 let (vi, vj) = form.values(frame, &xt);
@@ -221,7 +223,7 @@ fn iterate(
             };
             let l0 = lam1 * ei.psi + (1.0 - lam1) * ej.psi;
             let slope = (g + d * dl).dot(&dx);
-            let mut alpha = (0.5 * ell / step).min(1.0);
+            let mut alpha = (0.5 * ell / step_sq.sqrt()).min(1.0);
             let mut accepted = false;
             for _ in 0..40 {
                 let v = l_at(alpha);

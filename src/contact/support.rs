@@ -19,7 +19,8 @@ fn plane_basis(a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     } else {
         Vector3::z()
     };
-    let e1 = a.cross(&t).normalize();
+    let c = a.cross(&t);
+    let e1 = c * (1.0 / c.norm());
     (e1, a.cross(&e1))
 }
 
@@ -62,13 +63,13 @@ pub(crate) fn solve(
     warm: Option<&WarmStart>,
 ) -> Attempt {
     let r = frame.r;
-    let d = r.norm();
-    let rhat = r / d;
+    let d = frame.r_norm;
+    let rhat = r * (1.0 / d);
     let (e1, e2) = plane_basis(&rhat);
     let mut n = match warm {
         Some(w) if r.dot(&frame.frame(&w.normal)) > 0.05 * d * w.normal.norm() => {
             let wn = frame.frame(&w.normal);
-            let n = wn / r.dot(&wn);
+            let n = wn * (1.0 / r.dot(&wn));
             // the supports' roots at this n (not unit: r·n = 1), predicted by the last solution
             frame.anchor_roots(w.eta, &frame.frame(&w.point_rel_j), &n);
             n
@@ -112,21 +113,23 @@ pub(crate) fn solve(
             dt
         };
         let mut dn = e1 * dt.x + e2 * dt.y;
-        let mut rel = dn.norm() * d;
-        if !rel.is_finite() {
+        // (e1, e2) orthonormal: |dn| = |dt|
+        let mut rel_sq = dt.norm_squared() * (d * d);
+        if !rel_sq.is_finite() {
             return Err((it, gap));
         }
         // trust region: the direction turns by at most ~0.5 rad per step
         let mut dt = dt;
-        if rel > 0.5 {
-            dn *= 0.5 / rel;
-            dt *= 0.5 / rel;
-            rel = 0.5;
+        if rel_sq > 0.25 {
+            let shrink = 0.5 / rel_sq.sqrt();
+            dn *= shrink;
+            dt *= shrink;
+            rel_sq = 0.25;
         }
         // Converged in direction, or the Newton decrement is below rounding (tip contacts leave
         // the normal free at that level).
         let flat = g2.dot(&dt).abs() <= 64.0 * f64::EPSILON * hval;
-        if monitor.converged(rel, settings.step_tol) || flat {
+        if monitor.converged(rel_sq, settings.step_tol) || flat {
             // Quadratic model of H at the Newton point; support points there to first order.
             let hm = hval + 0.5 * g2.dot(&dt);
             let eta = 1.0 / hm;
@@ -156,7 +159,7 @@ pub(crate) fn solve(
             x + y
         };
         // Near the solution in the quadratic regime, the full Newton step needs no check.
-        if rel <= 1e-3 && !monitor.linear() {
+        if rel_sq <= 1e-6 && !monitor.linear() {
             n += dn;
             continue;
         }
@@ -165,7 +168,9 @@ pub(crate) fn solve(
         let mut accepted = false;
         for _ in 0..50 {
             let v = value(alpha);
-            if v <= hval + 1e-4 * alpha * slope || rel * alpha < 1e-3 * settings.step_tol {
+            if v <= hval + 1e-4 * alpha * slope
+                || rel_sq * alpha * alpha < 1e-6 * settings.step_tol * settings.step_tol
+            {
                 accepted = true;
                 if alpha == 1.0 && monitor.linear() {
                     alpha = extrapolate(value, v);

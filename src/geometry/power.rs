@@ -69,6 +69,31 @@ impl Power {
     }
 }
 
+impl Power {
+    /// (t^e, t^{e−1}, t^{e−2}) by products (and one square root) when e is an integer or
+    /// half-integer ≥ 2, as a support Hessian needs them; `None` otherwise (the caller divides).
+    #[inline(always)]
+    pub fn eval_down2(self, t: f64) -> Option<(f64, f64, f64)> {
+        let low = match self {
+            Power::Int(n) if n >= 2 => small_powi0(t, n - 2),
+            Power::HalfInt(n) if n >= 2 => small_powi0(t, n - 2) * t.sqrt(),
+            _ => return None,
+        };
+        let mid = low * t;
+        Some((mid * t, mid, low))
+    }
+}
+
+/// x^k for small k ≥ 0 (x⁰ = 1).
+#[inline(always)]
+fn small_powi0(x: f64, k: i32) -> f64 {
+    if k == 0 {
+        1.0
+    } else {
+        small_powi(x, k)
+    }
+}
+
 /// A root v ↦ v^a (0 < a < 1) that remembers its last exact evaluation (v₀, v₀^a) and serves
 /// values within 2⁻¹⁰ of v₀ from the binomial series v₀^a (1 + x)^a, x = (v − v₀)/v₀, to x⁴:
 /// the truncation, |C(a, 5)| x⁵ < 3e-17 relative, is below rounding, at a few products instead
@@ -114,8 +139,24 @@ impl AnchoredRoot {
     /// inverse power is one `Power` takes by products and square roots, so no `powf` is needed at
     /// all (a contact's η, or its support values from the tangency point, predict the
     /// certificate's roots). Otherwise nothing changes.
-    #[inline]
+    ///
+    /// An anchor already serving y₀ (|y₀ − y₀'| ≤ a 2⁻¹¹ y₀', so that v lies within 2⁻¹⁰ of v₀ to
+    /// first order) is kept: a solve's second prediction (the certificate's, from its own
+    /// candidate) then costs a comparison, not an inversion and a division.
+    #[inline(always)]
     pub fn seed(&self, y0: f64) {
+        if self.inverse.is_some() {
+            let kept = self.anchor.get().2;
+            // false for a NaN anchor (before the first evaluation), which is then replaced
+            let served = (y0 - kept).abs() <= self.c[0] * (1.0 / 2048.0) * kept;
+            if !served {
+                self.reseed(y0);
+            }
+        }
+    }
+
+    #[inline(never)]
+    fn reseed(&self, y0: f64) {
         if let Some(inverse) = self.inverse {
             if y0 > 0.0 && y0.is_finite() {
                 let v0 = inverse.eval(y0);
@@ -127,9 +168,9 @@ impl AnchoredRoot {
     }
 
     /// v^a for v ≥ 0.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, v: f64) -> f64 {
-        let Power::General(a) = self.power else {
+        let Power::General(_) = self.power else {
             return self.power.eval(v);
         };
         let (v0, inv0, y0) = self.anchor.get();
@@ -138,6 +179,16 @@ impl AnchoredRoot {
             let [c1, c2, c3, c4] = self.c;
             return y0 + y0 * (x * (c1 + x * (c2 + x * (c3 + x * c4))));
         }
+        self.eval_exact(v)
+    }
+
+    /// v^a by `powf`, anchoring there (outside the series' range).
+    #[cold]
+    #[inline(never)]
+    fn eval_exact(&self, v: f64) -> f64 {
+        let Power::General(a) = self.power else {
+            return self.power.eval(v);
+        };
         if !(v > 0.0 && v.is_finite()) {
             return self.power.eval(v);
         }
@@ -234,6 +285,29 @@ mod tests {
     }
 
     #[test]
+    fn powers_down_by_products_match_powf() {
+        for &e in &[2.0, 3.0, 6.0, 2.5, 3.5] {
+            let pw = Power::new(e);
+            for &t in &[0.0, 1e-8, 0.3, 1.0, 2.7] {
+                let (a, b, c) = pw.eval_down2(t).expect("integer or half-integer");
+                for (got, k) in [(a, 0.0), (b, 1.0), (c, 2.0)] {
+                    let exact = if t == 0.0 && e - k > 0.0 {
+                        0.0
+                    } else {
+                        f64::powf(t, e - k)
+                    };
+                    assert!(
+                        (got - exact).abs() <= 8.0 * f64::EPSILON * exact,
+                        "{e} {t} {k}"
+                    );
+                }
+            }
+        }
+        assert!(Power::new(1.5).eval_down2(1.0).is_none());
+        assert!(Power::new(2.43).eval_down2(1.0).is_none());
+    }
+
+    #[test]
     fn seeded_roots_need_no_powf_and_match_it() {
         // p = 1.5: gauge root 1/3 seeded through t^3; support root 2/3 through t^1.5
         for (a, inv) in [(1.0 / 3.0, 3.0), (2.0 / 3.0, 1.5), (1.0 / 3.0, 3.0)] {
@@ -250,6 +324,12 @@ mod tests {
                 // still anchored at the seed: nothing was recomputed
                 assert_eq!(root.anchor.get().2, y0);
             }
+            // a prediction the anchor serves keeps it; one outside its range replaces it
+            root.seed(y0 * (1.0 + 0.5 * a / 2048.0));
+            assert_eq!(root.anchor.get().2, y0);
+            let far = y0 * (1.0 + 2.0 * a / 2048.0);
+            root.seed(far);
+            assert_eq!(root.anchor.get().2, far);
         }
         // a general inverse power (p = 1.25's q = 5/3) leaves the root alone
         let root = AnchoredRoot::new(Power::new(0.6), Power::new(5.0 / 3.0));

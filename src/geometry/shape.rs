@@ -349,14 +349,35 @@ impl Shape {
     fn support_jet_by(&self, n: &Vector3<f64>, root: impl Fn(f64) -> f64) -> SupportJet {
         let q = self.pow_h.exponent();
         let m = self.axes.component_mul(n);
-        // |m_k|^q once: with N = Σ|m_k|^q = h^q, (|m_k|/h)^{q−1} = |m_k|^q/|m_k| · h/N and
-        // (|m_k|/h)^{q−2} = |m_k|^q/m_k² · h²/N need no second power.
+        // With N = Σ|m_k|^q = h^q: (|m_k|/h)^{q−1} = |m_k|^{q−1} h/N, (|m_k|/h)^{q−2} = |m_k|^{q−2} h²/N.
+        let exact = |k: usize| self.pow_h.eval_down2(m[k].abs());
+        let mut gm = Vector3::zeros();
+        let mut dm = Vector3::zeros();
+        if let (Some(e0), Some(e1), Some(e2)) = (exact(0), exact(1), exact(2)) {
+            // integer or half-integer q ≥ 2: the lower powers by products, and one division
+            // for h/N and (q − 1)/h, by 1/(h N)
+            let big_n = e0.0 + e1.0 + e2.0;
+            let h = root(big_n);
+            let inv = 1.0 / (h * big_n);
+            let hn = h * h * inv;
+            for (k, e) in [e0, e1, e2].into_iter().enumerate() {
+                gm[k] = e.1.copysign(m[k]) * hn;
+                dm[k] = e.2 * hn * h;
+            }
+            return SupportJet {
+                h,
+                point: self.axes.component_mul(&gm),
+                c: (q - 1.0) * big_n * inv,
+                dm,
+                gm,
+                axes: self.axes,
+            };
+        }
+        // otherwise |m_k|^q once, and |m_k|^{q−1} = |m_k|^q/|m_k|, |m_k|^{q−2} = |m_k|^q/m_k²
         let mq = m.map(|v| self.pow_h.eval(v.abs()));
         let big_n = mq.sum();
         let h = root(big_n);
         let hn = h / big_n;
-        let mut gm = Vector3::zeros();
-        let mut dm = Vector3::zeros();
         for k in 0..3 {
             if m[k] != 0.0 {
                 let inv = 1.0 / m[k];

@@ -293,8 +293,17 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
         }
         evaluations += report.evaluations;
         last_reason = report.reason;
-        // stalls and failed line searches go to the other minimiser; tolerances to another round
-        use_second = !report.reason.is_converged() && !use_second;
+        // Stalls and failed line searches go to the other minimiser; tolerances, and a run cut
+        // off by its iteration limit, to another round of the same one (near onset L-BFGS
+        // converges slowly but steadily, where a switch to FIRE spends a round for nothing:
+        // 20 000 iterations for 4e-4 of U/N on a prolate packing at U/N ≈ 1.5e-10).
+        use_second = match report.reason {
+            StopReason::ValueTolerance | StopReason::GradientTolerance => false,
+            StopReason::MaxIterations | StopReason::MaxEvaluations => use_second,
+            StopReason::Stalled | StopReason::LineSearchFailed | StopReason::NonFinite => {
+                !use_second
+            }
+        };
     }
     unreachable!("the loop returns at round ROUNDS")
 }
