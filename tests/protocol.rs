@@ -64,13 +64,13 @@ fn assert_onset_energy(s: &superjam::io::packing::Summary) {
     );
 }
 
-/// Seed 14 at N = 400 meets stalled hypostatic states on its way to onset (force-balanced with
-/// N_c < N_c^iso, forces balanced to ~1e-7 by rounding, no state of self-stress; seed 17 did
-/// before the secant search took another path): the search must reject them and still end
-/// isostatic.
+/// Seed 24 at N = 400 meets a stalled hypostatic state on its way to onset (force-balanced with
+/// N_c < N_c^iso, forces balanced to ~1e-7 by rounding, no state of self-stress; seeds 17 and 14
+/// did before the secant search and then the L-BFGS memory of 30 took other paths; of seeds
+/// 6–25, 11 and 24 do now): the search must reject it and still end isostatic.
 #[test]
 fn stalled_hypostatic_sphere_states_are_rejected() {
-    let p = pack(&req(sphere(), 400, 14), |_| {}).unwrap();
+    let p = pack(&req(sphere(), 400, 24), |_| {}).unwrap();
     let s = p.summary.as_ref().unwrap();
     assert!(
         s.extra["rejected_hypostatic"].as_u64().unwrap() > 0,

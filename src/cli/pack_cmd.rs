@@ -3,9 +3,9 @@
 
 use super::shape_cmd::ShapeSpecArgs;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
-use crate::minimize::{FireParams, LbfgsParams, Method};
+use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
-use crate::protocol::compress::Protocol1Params;
+use crate::protocol::compress::{protocol_lbfgs, Protocol1Params, PROTOCOL_LBFGS_MEMORY};
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
@@ -94,6 +94,9 @@ pub struct PackArgs {
     /// Main minimiser (the other one confirms).
     #[arg(long, value_enum, default_value_t = MinimizerArg::Lbfgs)]
     minimizer: MinimizerArg,
+    /// L-BFGS memory: the number of (step, gradient change) pairs kept.
+    #[arg(long, default_value_t = PROTOCOL_LBFGS_MEMORY)]
+    lbfgs_memory: usize,
 }
 
 fn out_path(base: &Path, seed: u64, many: bool) -> PathBuf {
@@ -168,12 +171,12 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             SearchArg::Bisection => SearchMethod::Bisection,
         },
         minimizer: match args.minimizer {
-            MinimizerArg::Lbfgs => Method::Lbfgs(LbfgsParams::default()),
+            MinimizerArg::Lbfgs => Method::Lbfgs(protocol_lbfgs(args.lbfgs_memory)),
             MinimizerArg::Fire => Method::Fire(FireParams::default()),
         },
         confirm: match args.minimizer {
             MinimizerArg::Lbfgs => Method::Fire(FireParams::default()),
-            MinimizerArg::Fire => Method::Lbfgs(LbfgsParams::default()),
+            MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(args.lbfgs_memory)),
         },
         ..Protocol1Params::default()
     };

@@ -51,7 +51,7 @@ use super::objective::EnergyObjective;
 use super::search::{s_target, Bracket, SearchMethod};
 use crate::contact::ContactError;
 use crate::energy::{force_balance, network, Network, System};
-use crate::minimize::{FireParams, Method, Minimizer, Norm, StopCriteria, StopReason};
+use crate::minimize::{FireParams, LbfgsParams, Method, Minimizer, Norm, StopCriteria, StopReason};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of Protocol 1 (paper settings as defaults).
@@ -80,7 +80,7 @@ pub struct Protocol1Params {
     pub force_balance_tol: f64,
     /// Packing fraction of the initial dilute state. Default 0.1.
     pub phi_init: f64,
-    /// Main minimiser. Default L-BFGS (paper).
+    /// Main minimiser. Default L-BFGS (paper) with the memory of [`PROTOCOL_LBFGS_MEMORY`].
     pub minimizer: Method,
     /// Second minimiser: takes over when the main one stalls, and confirms the final minimum.
     /// Default FIRE.
@@ -105,12 +105,27 @@ impl Default for Protocol1Params {
             search: SearchMethod::default(),
             force_balance_tol: 1e-4,
             phi_init: 0.1,
-            minimizer: Method::default(),
+            minimizer: Method::Lbfgs(protocol_lbfgs(PROTOCOL_LBFGS_MEMORY)),
             confirm: Method::Fire(FireParams::default()),
             max_steps: 2000,
             max_iterations: 20_000,
             confirm_tol: 1e-3,
         }
+    }
+}
+
+/// L-BFGS pairs kept by the protocol's minimiser: 30, not the generic 10. Near onset the
+/// Hessian's spectrum spans many decades (the stiffness of the soft modes vanishes with the
+/// pressure) and a longer memory resolves more of it: prolate w = 1.5 at N = 400, seeds 2–5,
+/// took 51k–100k energy evaluations (mean 67k) against 71k–131k (mean 102k) with 10, at the
+/// same φ_J scatter; 50 gave no further gain on seeds 2–3 at more work per iteration.
+pub const PROTOCOL_LBFGS_MEMORY: usize = 30;
+
+/// The protocol's L-BFGS settings with `memory` pairs.
+pub fn protocol_lbfgs(memory: usize) -> LbfgsParams {
+    LbfgsParams {
+        memory,
+        ..LbfgsParams::default()
     }
 }
 
