@@ -336,6 +336,69 @@ fn sphere_pair_eta_is_distance_over_diameter() {
     assert_eq!(v["method"], "sphere");
 }
 
+/// `pack --log` writes one CSV row per compression step, in order, ending on a jammed state; the
+/// reported packing is one of the jammed states logged, and the step evaluations add up to the
+/// summary's, less the confirming minimisation.
+#[test]
+fn pack_logs_its_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let log = dir.path().join("steps.csv");
+    let (o, stdout, stderr) = superjam(
+        &[
+            "pack",
+            "--p",
+            "1",
+            "--axes",
+            "1,1,1",
+            "--n",
+            "16",
+            "--seed",
+            "5",
+            "--json",
+            "--cache",
+            cache.to_str().unwrap(),
+            "--log",
+            log.to_str().unwrap(),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{stderr}");
+    let v = &json_lines(&stdout)[0];
+    let mut rd = csv::Reader::from_path(&log).unwrap();
+    let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(
+        header,
+        [
+            "step",
+            "phi",
+            "u_per_particle",
+            "delta_phi",
+            "jammed",
+            "evaluations",
+            "n_contacts",
+            "n_contacts_iso",
+            "elapsed_s"
+        ]
+    );
+    let rows: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();
+    assert!(rows.len() >= 3, "{} rows", rows.len());
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[0].parse::<usize>().unwrap(), k);
+    }
+    let last = rows.last().unwrap();
+    assert_eq!(&last[4], "true");
+    let phi = num(v, "phi");
+    assert!(
+        rows.iter()
+            .any(|r| &r[4] == "true" && r[1].parse::<f64>().unwrap() == phi),
+        "reported φ = {phi} is not a logged jammed state"
+    );
+    let logged: f64 = rows.iter().map(|r| r[5].parse::<f64>().unwrap()).sum();
+    let total = num(v, "energy_evaluations");
+    assert!(logged > 0.0 && logged <= total, "{logged} of {total}");
+}
+
 /// `pack --json` prints the summary fields the issue names, writes the packing file in each
 /// format, answers a rerun from the cache, and rejects nonsensical flags.
 #[test]

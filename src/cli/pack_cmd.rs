@@ -5,7 +5,7 @@ use super::shape_cmd::ShapeSpecArgs;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
-use crate::protocol::compress::{protocol_lbfgs, Protocol1Params, PROTOCOL_LBFGS_MEMORY};
+use crate::protocol::compress::{protocol_lbfgs, Progress, Protocol1Params, PROTOCOL_LBFGS_MEMORY};
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
@@ -62,6 +62,12 @@ pub struct PackArgs {
     /// Print each summary as one JSON line on stdout.
     #[arg(long)]
     json: bool,
+    /// Log every compression step of the protocol to this CSV file (step, φ, U/N, Δφ or bracket
+    /// width, jammed, the step's energy evaluations, N_c and N_c^iso of a jammed state, elapsed
+    /// seconds); with several seeds `_s<seed>` is inserted before the extension. A packing served
+    /// from the cache was not computed and writes no log.
+    #[arg(long)]
+    log: Option<PathBuf>,
     /// Cache folder.
     #[arg(long, default_value = "data/cache")]
     cache: PathBuf,
@@ -97,6 +103,78 @@ pub struct PackArgs {
     /// L-BFGS memory: the number of (step, gradient change) pairs kept.
     #[arg(long, default_value_t = PROTOCOL_LBFGS_MEMORY)]
     lbfgs_memory: usize,
+}
+
+/// The per-step CSV of `--log`, opened at the first step (a cached packing has none), written
+/// as the protocol goes so that an interrupted run keeps the steps it made. The first write
+/// error is kept and reported by [`StepLog::finish`]; the protocol is not stopped for it.
+struct StepLog {
+    path: PathBuf,
+    writer: Option<csv::Writer<std::fs::File>>,
+    error: Option<anyhow::Error>,
+    start: std::time::Instant,
+}
+
+impl StepLog {
+    fn new(path: PathBuf) -> StepLog {
+        StepLog {
+            path,
+            writer: None,
+            error: None,
+            start: std::time::Instant::now(),
+        }
+    }
+
+    fn record(&mut self, pr: &Progress) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Err(e) = self.try_record(pr) {
+            self.error = Some(e);
+        }
+    }
+
+    fn try_record(&mut self, pr: &Progress) -> Result<()> {
+        let w = match &mut self.writer {
+            Some(w) => w,
+            None => {
+                let mut w = csv::Writer::from_path(&self.path)
+                    .with_context(|| format!("creating {}", self.path.display()))?;
+                w.write_record([
+                    "step",
+                    "phi",
+                    "u_per_particle",
+                    "delta_phi",
+                    "jammed",
+                    "evaluations",
+                    "n_contacts",
+                    "n_contacts_iso",
+                    "elapsed_s",
+                ])?;
+                self.writer.insert(w)
+            }
+        };
+        w.write_record([
+            pr.step.to_string(),
+            pr.phi.to_string(),
+            pr.u_per_particle.to_string(),
+            pr.delta_phi.to_string(),
+            pr.jammed.to_string(),
+            pr.evaluations.to_string(),
+            pr.n_contacts.to_string(),
+            pr.n_contacts_iso.to_string(),
+            format!("{:.3}", self.start.elapsed().as_secs_f64()),
+        ])?;
+        w.flush()?;
+        Ok(())
+    }
+
+    fn finish(self) -> Result<()> {
+        match self.error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
 }
 
 fn out_path(base: &Path, seed: u64, many: bool) -> PathBuf {
@@ -156,8 +234,8 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         "--force-balance must be in (0, 1), got {}",
         args.force_balance
     );
-    if args.out.is_none() && !args.json {
-        bail!("nothing to do: give --out FILE and/or --json");
+    if args.out.is_none() && !args.json && args.log.is_none() {
+        bail!("nothing to do: give --out FILE, --json and/or --log FILE");
     }
     let params = Protocol1Params {
         delta_phi: args.delta_phi,
@@ -212,7 +290,14 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                 seed,
                 params,
             };
+            let mut log = args
+                .log
+                .as_ref()
+                .map(|base| StepLog::new(out_path(base, seed, args.seeds > 1)));
             let (p, cached) = pack_cached(&cache, &req, |pr| {
+                if let Some(log) = log.as_mut() {
+                    log.record(pr);
+                }
                 bar.set_position(pr.step as u64);
                 let contacts = if pr.jammed {
                     format!("  N_c = {} (iso {})", pr.n_contacts, pr.n_contacts_iso)
@@ -226,6 +311,10 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                 bar.tick();
             })
             .with_context(|| format!("seed {seed}"))?;
+            if let Some(log) = log {
+                log.finish()
+                    .with_context(|| format!("seed {seed}: step log"))?;
+            }
             bar.finish_with_message(if cached {
                 "from cache".to_string()
             } else {
