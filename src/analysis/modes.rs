@@ -1,7 +1,7 @@
 //! Eigenmodes of the dynamical matrix and the two counts of quartic modes (section 3.2).
 //!
 //! - [`Spectrum`]: eigenvalues λ_i and unit eigenvectors ê_i (faer, symmetric), the
-//!   translational fraction T_i = Σ_j Σ_{γ∈x,y,z} [ê_i]²_{jγ} (eq. 8), and the three global
+//!   translational fraction T_i = Σ_j Σ_{γ∈x,y,z} \[ê_i\]²_{jγ} (eq. 8), and the three global
 //!   translations, identified by their overlap with the uniform translations (not by the size of
 //!   λ, which for quartic modes can be as small).
 //! - (a) [`quartic_by_perturbation`]: ΔU(δ) along each low mode (Fig. 10a); quadratic modes keep
