@@ -26,6 +26,17 @@ fn superjam(args: &[&str], stdin: &str) -> (Output, String, String) {
     (out, stdout, stderr)
 }
 
+/// `superjam pack` of N = 16 spheres from `seed` with `--json` into `cache`, plus `extra` flags.
+fn pack_spheres(cache: &std::path::Path, seed: &str, extra: &[&str]) -> (Output, String, String) {
+    let cache = cache.to_str().unwrap();
+    let mut args = vec![
+        "pack", "--p", "1", "--axes", "1,1,1", "--n", "16", "--seed", seed, "--json", "--cache",
+        cache,
+    ];
+    args.extend_from_slice(extra);
+    superjam(&args, "")
+}
+
 fn json_lines(stdout: &str) -> Vec<Value> {
     stdout
         .lines()
@@ -344,25 +355,7 @@ fn pack_logs_its_steps() {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
     let log = dir.path().join("steps.csv");
-    let (o, stdout, stderr) = superjam(
-        &[
-            "pack",
-            "--p",
-            "1",
-            "--axes",
-            "1,1,1",
-            "--n",
-            "16",
-            "--seed",
-            "5",
-            "--json",
-            "--cache",
-            cache.to_str().unwrap(),
-            "--log",
-            log.to_str().unwrap(),
-        ],
-        "",
-    );
+    let (o, stdout, stderr) = pack_spheres(&cache, "5", &["--log", log.to_str().unwrap()]);
     assert!(o.status.success(), "{stderr}");
     let v = &json_lines(&stdout)[0];
     let mut rd = csv::Reader::from_path(&log).unwrap();
@@ -406,29 +399,7 @@ fn pack_writes_files_and_prints_the_summary() {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
     let out = dir.path().join("p.json");
-    let args = |extra: &[&str]| {
-        let mut a = vec![
-            "pack",
-            "--p",
-            "1",
-            "--axes",
-            "1,1,1",
-            "--n",
-            "16",
-            "--seed",
-            "3",
-            "--json",
-            "--cache",
-            cache.to_str().unwrap(),
-        ];
-        a.extend_from_slice(extra);
-        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
-    };
-    let run = |extra: &[&str]| {
-        let a = args(extra);
-        let refs: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
-        superjam(&refs, "")
-    };
+    let run = |extra: &[&str]| pack_spheres(&cache, "3", extra);
     let (o, stdout, stderr) = run(&["--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{stderr}");
     let v = &json_lines(&stdout)[0];

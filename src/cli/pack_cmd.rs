@@ -115,6 +115,20 @@ struct StepLog {
     start: std::time::Instant,
 }
 
+/// One row of the step log (its header is the field names).
+#[derive(serde::Serialize)]
+struct StepRow {
+    step: usize,
+    phi: f64,
+    u_per_particle: f64,
+    delta_phi: f64,
+    jammed: bool,
+    evaluations: usize,
+    n_contacts: usize,
+    n_contacts_iso: usize,
+    elapsed_s: f64,
+}
+
 impl StepLog {
     fn new(path: PathBuf) -> StepLog {
         StepLog {
@@ -126,54 +140,36 @@ impl StepLog {
     }
 
     fn record(&mut self, pr: &Progress) {
-        if self.error.is_some() {
-            return;
-        }
-        if let Err(e) = self.try_record(pr) {
-            self.error = Some(e);
+        if self.error.is_none() {
+            self.error = self.try_record(pr).err();
         }
     }
 
     fn try_record(&mut self, pr: &Progress) -> Result<()> {
         let w = match &mut self.writer {
             Some(w) => w,
-            None => {
-                let mut w = csv::Writer::from_path(&self.path)
-                    .with_context(|| format!("creating {}", self.path.display()))?;
-                w.write_record([
-                    "step",
-                    "phi",
-                    "u_per_particle",
-                    "delta_phi",
-                    "jammed",
-                    "evaluations",
-                    "n_contacts",
-                    "n_contacts_iso",
-                    "elapsed_s",
-                ])?;
-                self.writer.insert(w)
-            }
+            None => self.writer.insert(
+                csv::Writer::from_path(&self.path)
+                    .with_context(|| format!("creating {}", self.path.display()))?,
+            ),
         };
-        w.write_record([
-            pr.step.to_string(),
-            pr.phi.to_string(),
-            pr.u_per_particle.to_string(),
-            pr.delta_phi.to_string(),
-            pr.jammed.to_string(),
-            pr.evaluations.to_string(),
-            pr.n_contacts.to_string(),
-            pr.n_contacts_iso.to_string(),
-            format!("{:.3}", self.start.elapsed().as_secs_f64()),
-        ])?;
+        w.serialize(StepRow {
+            step: pr.step,
+            phi: pr.phi,
+            u_per_particle: pr.u_per_particle,
+            delta_phi: pr.delta_phi,
+            jammed: pr.jammed,
+            evaluations: pr.evaluations,
+            n_contacts: pr.n_contacts,
+            n_contacts_iso: pr.n_contacts_iso,
+            elapsed_s: (self.start.elapsed().as_secs_f64() * 1e3).round() / 1e3,
+        })?;
         w.flush()?;
         Ok(())
     }
 
     fn finish(self) -> Result<()> {
-        match self.error {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+        self.error.map_or(Ok(()), Err)
     }
 }
 

@@ -286,9 +286,9 @@ fn psi_body(shape: &Shape, y: &Vector3<f64>) -> PsiEval {
 }
 
 /// Solves the symmetric positive semi-definite systems A x = b and A y = c: by the adjugate
-/// when A is well conditioned, otherwise with one LDLᵀ factorisation, regularising A by 1e-13 of its trace (flat faces and sharp tips make it
-/// singular to working precision), raised if a pivot is still not positive. `None` if A is not
-/// finite.
+/// when A is well conditioned, otherwise with one LDLᵀ factorisation, regularising A by 1e-13
+/// of its trace (flat faces and sharp tips make it singular to working precision), raised if a
+/// pivot is still not positive. `None` if A is not finite.
 #[inline]
 pub fn solve_spd3(
     a: &Matrix3<f64>,

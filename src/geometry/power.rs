@@ -67,30 +67,18 @@ impl Power {
             }
         }
     }
-}
 
-impl Power {
     /// (t^e, t^{e−1}, t^{e−2}) by products (and one square root) when e is an integer or
     /// half-integer ≥ 2, as a support Hessian needs them; `None` otherwise (the caller divides).
     #[inline(always)]
     pub fn eval_down2(self, t: f64) -> Option<(f64, f64, f64)> {
         let low = match self {
-            Power::Int(n) if n >= 2 => small_powi0(t, n - 2),
-            Power::HalfInt(n) if n >= 2 => small_powi0(t, n - 2) * t.sqrt(),
+            Power::Int(n) if n >= 2 => small_powi(t, n - 2),
+            Power::HalfInt(n) if n >= 2 => small_powi(t, n - 2) * t.sqrt(),
             _ => return None,
         };
         let mid = low * t;
         Some((mid * t, mid, low))
-    }
-}
-
-/// x^k for small k ≥ 0 (x⁰ = 1).
-#[inline(always)]
-fn small_powi0(x: f64, k: i32) -> f64 {
-    if k == 0 {
-        1.0
-    } else {
-        small_powi(x, k)
     }
 }
 
@@ -145,24 +133,23 @@ impl AnchoredRoot {
     /// candidate) then costs a comparison, not an inversion and a division.
     #[inline(always)]
     pub fn seed(&self, y0: f64) {
-        if self.inverse.is_some() {
+        if let Some(inverse) = self.inverse {
             let kept = self.anchor.get().2;
             // false for a NaN anchor (before the first evaluation), which is then replaced
             let served = (y0 - kept).abs() <= self.c[0] * (1.0 / 2048.0) * kept;
             if !served {
-                self.reseed(y0);
+                self.reseed(inverse, y0);
             }
         }
     }
 
+    /// Anchors at (y₀^{1/a}, y₀) by the inverse power.
     #[inline(never)]
-    fn reseed(&self, y0: f64) {
-        if let Some(inverse) = self.inverse {
-            if y0 > 0.0 && y0.is_finite() {
-                let v0 = inverse.eval(y0);
-                if v0 > 0.0 && v0.is_finite() {
-                    self.anchor.set((v0, 1.0 / v0, y0));
-                }
+    fn reseed(&self, inverse: Power, y0: f64) {
+        if y0 > 0.0 && y0.is_finite() {
+            let v0 = inverse.eval(y0);
+            if v0 > 0.0 && v0.is_finite() {
+                self.anchor.set((v0, 1.0 / v0, y0));
             }
         }
     }
@@ -170,7 +157,7 @@ impl AnchoredRoot {
     /// v^a for v ≥ 0.
     #[inline(always)]
     pub fn eval(&self, v: f64) -> f64 {
-        let Power::General(_) = self.power else {
+        let Power::General(a) = self.power else {
             return self.power.eval(v);
         };
         let (v0, inv0, y0) = self.anchor.get();
@@ -179,16 +166,13 @@ impl AnchoredRoot {
             let [c1, c2, c3, c4] = self.c;
             return y0 + y0 * (x * (c1 + x * (c2 + x * (c3 + x * c4))));
         }
-        self.eval_exact(v)
+        self.eval_exact(v, a)
     }
 
     /// v^a by `powf`, anchoring there (outside the series' range).
     #[cold]
     #[inline(never)]
-    fn eval_exact(&self, v: f64) -> f64 {
-        let Power::General(a) = self.power else {
-            return self.power.eval(v);
-        };
+    fn eval_exact(&self, v: f64, a: f64) -> f64 {
         if !(v > 0.0 && v.is_finite()) {
             return self.power.eval(v);
         }
@@ -198,11 +182,12 @@ impl AnchoredRoot {
     }
 }
 
-/// x^k for small k ≥ 1 by repeated squaring inline (a few ulps; no call into the runtime).
+/// x^k for small k ≥ 0 by repeated squaring inline (a few ulps; no call into the runtime).
 #[inline(always)]
 fn small_powi(x: f64, k: i32) -> f64 {
     let x2 = x * x;
     match k {
+        0 => 1.0,
         1 => x,
         2 => x2,
         3 => x2 * x,

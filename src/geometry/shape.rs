@@ -353,7 +353,7 @@ impl Shape {
         let exact = |k: usize| self.pow_h.eval_down2(m[k].abs());
         let mut gm = Vector3::zeros();
         let mut dm = Vector3::zeros();
-        if let (Some(e0), Some(e1), Some(e2)) = (exact(0), exact(1), exact(2)) {
+        let (h, c) = if let (Some(e0), Some(e1), Some(e2)) = (exact(0), exact(1), exact(2)) {
             // integer or half-integer q ≥ 2: the lower powers by products, and one division
             // for h/N and (q − 1)/h, by 1/(h N)
             let big_n = e0.0 + e1.0 + e2.0;
@@ -364,40 +364,35 @@ impl Shape {
                 gm[k] = e.1.copysign(m[k]) * hn;
                 dm[k] = e.2 * hn * h;
             }
-            return SupportJet {
-                h,
-                point: self.axes.component_mul(&gm),
-                c: (q - 1.0) * big_n * inv,
-                dm,
-                gm,
-                axes: self.axes,
-            };
-        }
-        // otherwise |m_k|^q once, and |m_k|^{q−1} = |m_k|^q/|m_k|, |m_k|^{q−2} = |m_k|^q/m_k²
-        let mq = m.map(|v| self.pow_h.eval(v.abs()));
-        let big_n = mq.sum();
-        let h = root(big_n);
-        let hn = h / big_n;
-        for k in 0..3 {
-            if m[k] != 0.0 {
-                let inv = 1.0 / m[k];
-                let g = mq[k] * inv * hn; // signed: sgn m_k (|m_k|/h)^{q−1}
-                gm[k] = g;
-                dm[k] = g * inv * h;
-            } else {
-                dm[k] = if q > 2.0 {
-                    0.0
-                } else if q == 2.0 {
-                    1.0
+            (h, (q - 1.0) * big_n * inv)
+        } else {
+            // otherwise |m_k|^q once, and |m_k|^{q−1} = |m_k|^q/|m_k|, |m_k|^{q−2} = |m_k|^q/m_k²
+            let mq = m.map(|v| self.pow_h.eval(v.abs()));
+            let big_n = mq.sum();
+            let h = root(big_n);
+            let hn = h / big_n;
+            for k in 0..3 {
+                if m[k] != 0.0 {
+                    let inv = 1.0 / m[k];
+                    let g = mq[k] * inv * hn; // signed: sgn m_k (|m_k|/h)^{q−1}
+                    gm[k] = g;
+                    dm[k] = g * inv * h;
                 } else {
-                    f64::INFINITY
-                };
+                    dm[k] = if q > 2.0 {
+                        0.0
+                    } else if q == 2.0 {
+                        1.0
+                    } else {
+                        f64::INFINITY
+                    };
+                }
             }
-        }
+            (h, (q - 1.0) / h)
+        };
         SupportJet {
             h,
             point: self.axes.component_mul(&gm),
-            c: (q - 1.0) / h,
+            c,
             dm,
             gm,
             axes: self.axes,

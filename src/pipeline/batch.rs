@@ -93,11 +93,6 @@ pub fn run(
         requested: requests.len(),
         ..BatchReport::default()
     };
-    let keys: Vec<CacheKey> = requests
-        .iter()
-        .map(cache_key)
-        .collect::<Result<_, _>>()
-        .context("cache key")?;
     let mut out: Vec<Slot> = Vec::with_capacity(requests.len());
     let mut todo = Vec::new();
     let mut failures = Vec::new();
@@ -108,8 +103,8 @@ pub fn run(
             r.shape.p, r.shape.axes, r.seed
         )
     };
-    for (k, key) in keys.iter().enumerate() {
-        out.push(match lookup(cache, &requests[k])? {
+    for (k, req) in requests.iter().enumerate() {
+        out.push(match lookup(cache, req).context("cache lookup")? {
             Cached::Packing(p) => {
                 report.cached += 1;
                 Slot::Done(p)
@@ -120,12 +115,16 @@ pub fn run(
                 failures.push(describe(k, &format!("{e} (recorded)")));
                 Slot::Failed(e)
             }
-            Cached::Miss if shard.is_some_and(|s| !s.owns(key)) => {
-                report.skipped += 1;
-                Slot::Elsewhere
-            }
             Cached::Miss => {
-                todo.push(k);
+                let elsewhere = match shard {
+                    Some(s) => !s.owns(&cache_key(req).context("cache key")?),
+                    None => false,
+                };
+                if elsewhere {
+                    report.skipped += 1;
+                } else {
+                    todo.push(k);
+                }
                 Slot::Elsewhere
             }
         });
