@@ -3,7 +3,7 @@
 //! Newton in λ, safeguarded by the bracket that the sign of S′ maintains; the tangency point is
 //! X = r − (1 − λ) P_i u and the normal n ∝ u = C⁻¹ r.
 
-use super::pair::PairFrame;
+use super::pair::{PairFrame, Spd3};
 use super::{finish, Attempt, Candidate, Method, SolverSettings, StepMonitor, WarmStart};
 use nalgebra::{Matrix3, Vector3};
 
@@ -37,16 +37,17 @@ pub(crate) fn solve(
     let mut monitor = StepMonitor::new();
     for it in 1..=settings.max_iter {
         let c = pi * (1.0 - lam) + pj * lam;
-        let Some(ch) = c.cholesky() else {
+        let Some(cf) = Spd3::new(&c) else {
             return Err((it, gap));
         };
-        let u = ch.solve(&r);
+        let inv_s = 1.0 / cf.scale();
+        let u = cf.solve_scaled(&r) * inv_s;
         let ru = r.dot(&u);
         let w = delta * u;
         let uw = u.dot(&w);
         let d1 = (1.0 - 2.0 * lam) * ru - lam * (1.0 - lam) * uw;
         let d2 = -2.0 * ru - 2.0 * (1.0 - 2.0 * lam) * uw
-            + 2.0 * lam * (1.0 - lam) * w.dot(&ch.solve(&w));
+            + 2.0 * lam * (1.0 - lam) * w.dot(&cf.solve_scaled(&w)) * inv_s;
         // S′ at rounding level: λ is determined to working precision (and its sign would be
         // noise, so it must not move the bracket).
         let noise = 64.0 * f64::EPSILON * (ru.abs() + (lam * (1.0 - lam) * uw).abs());
@@ -69,10 +70,10 @@ pub(crate) fn solve(
             // finish at the Newton point, with exact u there
             let lam1 = lam + dl;
             let c1 = pi * (1.0 - lam1) + pj * lam1;
-            let Some(ch1) = c1.cholesky() else {
+            let Some(cf1) = Spd3::new(&c1) else {
                 return Err((it, gap));
             };
-            let u1 = ch1.solve(&r);
+            let u1 = cf1.solve_scaled(&r) * (1.0 / cf1.scale());
             let s = lam1 * (1.0 - lam1) * r.dot(&u1);
             let x = r - pi * u1 * (1.0 - lam1);
             let cand = Candidate {
@@ -80,6 +81,7 @@ pub(crate) fn solve(
                 point: x,
                 direction: u1,
                 lambda: lam1,
+                lower: None,
             };
             match finish(frame, settings, Method::PerramWertheim, it, cand) {
                 Ok(c) => return Ok(c),

@@ -248,8 +248,10 @@ pub fn contact(
     let order: &[Method] = if settings.special_cases && p == 1.0 && warm.is_none() {
         &[Method::PerramWertheim, Method::Primal, Method::Support]
     } else if settings.special_cases && p == 1.0 {
-        // Warm, p = 1: ψ = f is quadratic, so the primal Newton step from a nearby solution is
-        // cheaper than Perram–Wertheim's (no C(λ) factorisations); see contact_speed_accuracy.
+        // Warm, p = 1: ψ = f is quadratic and the primal takes one Newton step from a nearby
+        // solution. (Since Perram–Wertheim solves C(λ) by its adjugate, its warm solve is the
+        // cheaper one on contact_speed_accuracy, 185 against 208 ns; the order is kept until
+        // the packings it moves are recomputed with it.)
         &[Method::Primal, Method::PerramWertheim, Method::Support]
     } else if p >= 1.0 {
         &[Method::Primal, Method::Support]
@@ -393,6 +395,11 @@ pub(crate) struct Candidate {
     /// Any normal direction ν with r·ν > 0, of any length (normalised here).
     pub direction: Vector3<f64>,
     pub lambda: f64,
+    /// A lower bound of η the method has already evaluated exactly, r·n/(h_i(−n) + h_j(n)) at
+    /// an iterate n, when it is as tight as the one at ν would be (the support form near
+    /// convergence: off by the Newton decrement, second order in the last step). `None`: the
+    /// certificate evaluates the supports at ν.
+    pub lower: Option<f64>,
 }
 
 /// Builds a contact from a candidate, checking the certificate. `Err` carries (iterations, gap)
@@ -409,12 +416,21 @@ pub(crate) fn finish(
         point,
         direction: nu,
         lambda,
+        lower,
     } = cand;
-    // The lower bound is scale-free in the direction: it is taken at ν as the method gives it,
-    // where the support form's roots are already anchored.
     let normal = nu * (1.0 / nu.norm());
-    frame.anchor_roots(eta, &point, &nu);
-    let (upper, lower) = frame.bounds(&point, &nu);
+    let (upper, lower) = match lower {
+        Some(lower) => {
+            frame.anchor_gauge(eta);
+            (frame.upper_bound(&point), lower)
+        }
+        None => {
+            // The lower bound is scale-free in the direction: it is taken at ν as the method
+            // gives it, where the support form's roots are already anchored.
+            frame.anchor_roots(eta, &point, &nu);
+            (frame.upper_bound(&point), frame.lower_bound(&nu))
+        }
+    };
     let gap = (upper - lower) / eta;
     let slack = 32.0 * f64::EPSILON * eta;
     let tolerance = frame.gap_tolerance(settings.gap_tol);

@@ -154,17 +154,26 @@ impl<'a> PairFrame<'a> {
         }
     }
 
-    /// Certificate at point x and direction n (r·n > 0): η ≤ max(g_i, g_j)(x) and
-    /// η ≥ r·n / (h_i(−n) + h_j(n)). Returns (upper, lower).
-    pub fn bounds(&self, x: &Vector3<f64>, n: &Vector3<f64>) -> (f64, f64) {
+    /// The certificate's upper bound at point x: η ≤ max(g_i, g_j)(x).
+    #[inline]
+    pub fn upper_bound(&self, x: &Vector3<f64>) -> f64 {
         // max(g_i, g_j) = max(f_i, f_j)^{1/(2p)}: one root instead of two (same p)
         let fi = self.shape_i.f(&self.body_i(x));
         let fj = self.shape_j.f(x);
-        let upper = self.gauge_from_f(fi.max(fj));
+        self.gauge_from_f(fi.max(fj))
+    }
+
+    /// The certificate's lower bound at direction n: η ≥ r·n / (h_i(−n) + h_j(n)) (0 unless
+    /// r·n > 0).
+    #[inline]
+    pub fn lower_bound(&self, n: &Vector3<f64>) -> f64 {
         let (hi, hj) = self.supports(n);
         let rn = self.r.dot(n);
-        let lower = if rn > 0.0 { rn / (hi + hj) } else { 0.0 };
-        (upper, lower)
+        if rn > 0.0 {
+            rn / (hi + hj)
+        } else {
+            0.0
+        }
     }
 
     /// ψ_i at frame point x.
@@ -285,54 +294,115 @@ fn psi_body(shape: &Shape, y: &Vector3<f64>) -> PsiEval {
     }
 }
 
-/// Solves the symmetric positive semi-definite systems A x = b and A y = c: by the adjugate
-/// when A is well conditioned, otherwise with one LDLᵀ factorisation, regularising A by 1e-13
-/// of its trace (flat faces and sharp tips make it singular to working precision), raised if a
-/// pivot is still not positive. `None` if A is not finite.
+/// A factorised symmetric positive semi-definite 3×3 matrix A, for solves A x = b: by the
+/// adjugate when A is well conditioned, otherwise LDLᵀ, regularising A by 1e-13 of its trace
+/// (flat faces and sharp tips make it singular to working precision), raised if a pivot is still
+/// not positive. Solves come scaled, s x with s = det A for the adjugate (one division, left to
+/// the caller so that it can run beside the caller's own) and s = 1 for LDLᵀ.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Spd3 {
+    Adjugate(Adjugate3),
+    Ldl(Ldl3),
+}
+
+impl Spd3 {
+    /// `None` if A is not finite or not positive semi-definite beyond the regularisation.
+    #[inline]
+    pub fn new(a: &Matrix3<f64>) -> Option<Spd3> {
+        let tr = a.trace();
+        if !tr.is_finite() || tr <= 0.0 {
+            return None;
+        }
+        let adj = Adjugate3::new(a);
+        if adj.well_conditioned(tr) {
+            return Some(Spd3::Adjugate(adj));
+        }
+        Ldl3::regularised(a, tr).map(Spd3::Ldl)
+    }
+
+    /// The scale s > 0 of [`Spd3::solve_scaled`].
+    #[inline]
+    pub fn scale(&self) -> f64 {
+        match self {
+            Spd3::Adjugate(adj) => adj.det,
+            Spd3::Ldl(_) => 1.0,
+        }
+    }
+
+    /// s A⁻¹ b.
+    #[inline]
+    pub fn solve_scaled(&self, b: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            Spd3::Adjugate(adj) => adj.apply(b),
+            Spd3::Ldl(f) => f.solve(b),
+        }
+    }
+}
+
+/// [`Spd3`] for two right-hand sides at once: (s A⁻¹b, s A⁻¹c, s). Written out rather than
+/// through the enum so that the well-conditioned path returns straight from the adjugate (the
+/// primal Newton step's critical path, 3% of a warm solve).
 #[inline]
-pub fn solve_spd3(
+pub(crate) fn solve_spd3_scaled(
     a: &Matrix3<f64>,
     b: &Vector3<f64>,
     c: &Vector3<f64>,
-) -> Option<(Vector3<f64>, Vector3<f64>)> {
+) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
     let tr = a.trace();
     if !tr.is_finite() || tr <= 0.0 {
         return None;
     }
-    // Well conditioned (det ≥ 1e-6 tr³ bounds κ by 1e6, far above the regularisation): the
-    // adjugate over the determinant, one division, exact to κ ε.
-    let cof = [
-        a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(1, 2)],
-        a[(0, 2)] * a[(1, 2)] - a[(0, 1)] * a[(2, 2)],
-        a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)],
-        a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(0, 2)],
-        a[(0, 1)] * a[(0, 2)] - a[(0, 0)] * a[(1, 2)],
-        a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(0, 1)],
-    ];
-    let det = a[(0, 0)] * cof[0] + a[(0, 1)] * cof[1] + a[(0, 2)] * cof[2];
-    if det >= 1e-6 * tr * tr * tr {
-        let inv = 1.0 / det;
-        let apply = |v: &Vector3<f64>| {
-            Vector3::new(
-                cof[0] * v.x + cof[1] * v.y + cof[2] * v.z,
-                cof[1] * v.x + cof[3] * v.y + cof[4] * v.z,
-                cof[2] * v.x + cof[4] * v.y + cof[5] * v.z,
-            ) * inv
-        };
-        return Some((apply(b), apply(c)));
+    let adj = Adjugate3::new(a);
+    if adj.well_conditioned(tr) {
+        return Some((adj.apply(b), adj.apply(c), adj.det));
     }
-    let mut mu = 1e-13 * tr;
-    for _ in 0..8 {
-        if let Some(f) = Ldl3::new(a, mu) {
-            return Some((f.solve(b), f.solve(c)));
-        }
-        mu *= 100.0;
+    Ldl3::regularised(a, tr).map(|f| (f.solve(b), f.solve(c), 1.0))
+}
+
+/// The adjugate (cofactors, upper triangle) and determinant of a symmetric 3×3 matrix.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Adjugate3 {
+    cof: [f64; 6],
+    det: f64,
+}
+
+impl Adjugate3 {
+    #[inline]
+    fn new(a: &Matrix3<f64>) -> Adjugate3 {
+        let cof = [
+            a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(1, 2)],
+            a[(0, 2)] * a[(1, 2)] - a[(0, 1)] * a[(2, 2)],
+            a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)],
+            a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(0, 2)],
+            a[(0, 1)] * a[(0, 2)] - a[(0, 0)] * a[(1, 2)],
+            a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(0, 1)],
+        ];
+        let det = a[(0, 0)] * cof[0] + a[(0, 1)] * cof[1] + a[(0, 2)] * cof[2];
+        Adjugate3 { cof, det }
     }
-    None
+
+    /// det ≥ 1e-6 tr³ bounds κ by 1e6, far above the regularisation: the adjugate is then exact
+    /// to κ ε once divided by the determinant.
+    #[inline]
+    fn well_conditioned(&self, trace: f64) -> bool {
+        self.det >= 1e-6 * trace * trace * trace
+    }
+
+    /// adj(A) v = det(A) A⁻¹ v.
+    #[inline]
+    fn apply(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let c = &self.cof;
+        Vector3::new(
+            c[0] * v.x + c[1] * v.y + c[2] * v.z,
+            c[1] * v.x + c[3] * v.y + c[4] * v.z,
+            c[2] * v.x + c[4] * v.y + c[5] * v.z,
+        )
+    }
 }
 
 /// LDLᵀ factorisation of a symmetric 3×3 matrix plus μI (unrolled).
-struct Ldl3 {
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ldl3 {
     l10: f64,
     l20: f64,
     l21: f64,
@@ -340,6 +410,19 @@ struct Ldl3 {
 }
 
 impl Ldl3 {
+    /// A + μI with μ = 1e-13 tr(A), raised a hundredfold until every pivot is positive.
+    #[inline]
+    fn regularised(a: &Matrix3<f64>, trace: f64) -> Option<Ldl3> {
+        let mut mu = 1e-13 * trace;
+        for _ in 0..8 {
+            if let Some(f) = Ldl3::new(a, mu) {
+                return Some(f);
+            }
+            mu *= 100.0;
+        }
+        None
+    }
+
     #[inline]
     fn new(a: &Matrix3<f64>, mu: f64) -> Option<Ldl3> {
         // three divisions (the pivots' reciprocals), the rest products
@@ -383,6 +466,20 @@ impl Ldl3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Both solvers, checked to agree, unscaled.
+    fn solve_spd3(
+        a: &Matrix3<f64>,
+        b: &Vector3<f64>,
+        c: &Vector3<f64>,
+    ) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let (x, y, s) = solve_spd3_scaled(a, b, c)?;
+        let f = Spd3::new(a).expect("same factorisation");
+        assert_eq!(f.scale(), s);
+        assert_eq!(f.solve_scaled(b), x);
+        assert_eq!(f.solve_scaled(c), y);
+        Some((x / s, y / s))
+    }
 
     #[test]
     fn ldl_solves_spd_and_regularises_singular() {

@@ -14,7 +14,7 @@
 //! which saves the fractional powers ψ = f^{1/p} in every evaluation; a warm start that does not
 //! converge within a few steps hands over to the cold ψ iteration.
 
-use super::pair::{solve_spd3, PairFrame, PsiEval};
+use super::pair::{solve_spd3_scaled, PairFrame, PsiEval};
 use super::{
     extrapolate, finish, Attempt, Candidate, Method, SolverSettings, StepMonitor, WarmStart,
 };
@@ -121,9 +121,19 @@ fn iterate(
         let h = ei.hess * lam + ej.hess * (1.0 - lam);
         let d = ei.grad - ej.grad;
         let e = ei.psi - ej.psi;
-        let Some((w, v)) = solve_spd3(&h, &g, &d) else {
+        // w = H⁻¹g and v = H⁻¹d come scaled by s > 0; the Newton δλ = (e − d·w)/(d·v) is formed
+        // from the scaled products, so that its division and 1/s run side by side.
+        let Some((ws, vs, s)) = solve_spd3_scaled(&h, &g, &d) else {
             return Err((it, gap));
         };
+        let (dws, dvs) = (d.dot(&ws), d.dot(&vs));
+        let dl_newton = if dvs > 0.0 {
+            (e * s - dws) / dvs
+        } else {
+            f64::NAN
+        };
+        let inv_s = 1.0 / s;
+        let (w, v) = (ws * inv_s, vs * inv_s);
         if !(w.iter().all(|c| c.is_finite()) && v.iter().all(|c| c.is_finite())) {
             return Err((it, gap));
         }
@@ -149,8 +159,7 @@ fn iterate(
             }
             continue;
         }
-        let dw = d.dot(&w);
-        let dv = d.dot(&v);
+        let dw = dws * inv_s;
         // The sign of ψ_i − ψ_j at the inner minimum is reliable once the change to reach that
         // minimum (−d·w to first order) is smaller than |ψ_i − ψ_j|.
         // (Not on rounding noise: a wrong sign would exclude the solution from the bracket.)
@@ -170,7 +179,7 @@ fn iterate(
                 hi = hi.min(lam);
             }
         }
-        let mut dl = if dv > 0.0 { (e - dw) / dv } else { f64::NAN };
+        let mut dl = dl_newton;
         if !(lam + dl > lo && lam + dl < hi) {
             dl = 0.5 * (lo + hi) - lam;
         }
@@ -204,6 +213,7 @@ fn iterate(
                 point: x + dx,
                 direction: nu,
                 lambda: lam1,
+                lower: None,
             };
             match finish(frame, settings, Method::Primal, it, cand) {
                 Ok(c) => return Ok(c),

@@ -141,11 +141,17 @@ pub(crate) fn solve(
             let x = (xi + xj) * 0.5;
             let n1 = n + dn;
             let lambda = n1.dot(&(r - x)) / n1.dot(&r);
+            // The exact 1/H at this iterate bounds η from below, off by the decrement H − H(n1):
+            // when that is below 1e-3 of the gap tolerance, the certificate need not evaluate
+            // the supports again at n1.
+            let decrement = hval - hm;
+            let lower = (decrement <= 1e-3 * settings.gap_tol * hval).then(|| r.dot(&n) / hval);
             let cand = Candidate {
                 eta,
                 point: x,
                 direction: n1,
                 lambda,
+                lower,
             };
             match finish(frame, settings, Method::Support, it, cand) {
                 Ok(c) => return Ok(c),
