@@ -441,6 +441,8 @@ fn pack_writes_files_and_prints_the_summary() {
         &["--u-tol", "2"],
         &["--fast-delta-phi", "1e-5"],
         &["--n", "1"],
+        &["--precondition-shift", "-0.1"],
+        &["--precondition-refresh", "0"],
     ] {
         let (o, _, stderr) = run(bad);
         assert!(!o.status.success(), "{bad:?} accepted");

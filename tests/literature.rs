@@ -77,10 +77,12 @@ const ORDERED_C4: f64 = 0.6;
 /// p → 1⁺, −0.113 for p → 1⁻), and z plateaus near 8.15 for p ≥ 1.4 (hypostatic, 2 d_f = 12).
 /// The plateau is a property of their MRJ (disordered) packings, so z is compared only where
 /// ours are disordered: at N = 128 the p = 3 superballs order cubatically (C4 ≈ 0.8–0.9, the
-/// rise of C4 with p of Fig. 4), and so may a p = 2 one (C4 = 0.80 for seed 2019 with engine
-/// 0.1.0+032fd03c9320); an ordered packing is not an MRJ one. Order is a property of each
-/// packing, so each is classified by its own C4 and the disordered ones are compared; p = 1.5
-/// and 2 must have some.
+/// rise of C4 with p of Fig. 4), and so may p = 2 ones: over seeds 2019–2026 at N = 128, 4 of 8
+/// ended with C4 > 0.6 with the plain L-BFGS and 4 of 8 with the preconditioned one (engine
+/// 0.1.0+6c825a58ba84), so both quick seeds of p = 2 are ordered about one time in four. An
+/// ordered packing is not an MRJ one. Order is a property of each packing, so each is
+/// classified by its own C4 and the disordered ones are compared; p = 1.5 (C4 ≤ 0.5 in every
+/// table so far) must have some.
 #[test]
 fn superballs_follow_jiao_et_al() {
     let all = rows("fig3");
@@ -111,8 +113,8 @@ fn superballs_follow_jiao_et_al() {
         compared.push(p);
     }
     assert!(
-        compared.starts_with(&[1.5, 2.0]),
-        "disordered p = 1.5 and 2 expected, compared {compared:?}"
+        compared.starts_with(&[1.5]),
+        "disordered p = 1.5 expected, compared {compared:?}"
     );
 }
 
@@ -137,11 +139,18 @@ fn spheroids_follow_donev_et_al() {
 }
 
 /// The seed paper: φ_J peaks at 0.70–0.74 near 𝒜 ≈ 0.05 (here: the largest φ_J among shapes
-/// with 0.02 < 𝒜 < 0.08, with DPHI for N = 128), and no packing exceeds z_iso = 2 d_f.
+/// with 0.02 < 𝒜 < 0.08, with DPHI for N = 128), and no packing exceeds z_iso = 2 d_f. The
+/// peak is that of the paper's disordered packings (Protocol 1: S2 and C4 below 0.1–0.2), so
+/// packings that ordered cubatically (C4 > ORDERED_C4: p = 2 superballs in about half of the
+/// seeds at N = 128, see `superballs_follow_jiao_et_al`) are left out of it.
 #[test]
 fn survey_matches_the_seed_paper() {
     let t = table("fig5");
-    let peak = t
+    let disordered: Vec<Row> = rows("fig5")
+        .into_iter()
+        .filter(|r| r.c4 <= ORDERED_C4)
+        .collect();
+    let peak = survey::by_shape(&disordered)
         .iter()
         .filter(|m| m.asphericity > 0.02 && m.asphericity < 0.08)
         .map(|m| m.phi.0)

@@ -245,6 +245,81 @@ fn lbfgs_quadratic_exact_minimum_in_about_n_iterations() {
     }
 }
 
+/// A quadratic that offers a preconditioner M⁻¹ (from `approx`, an SPD approximation of A).
+struct Preconditioned<'a> {
+    quad: &'a Quadratic,
+    x: Vec<f64>,
+    m_inv: DMatrix<f64>,
+    applied: usize,
+}
+
+impl Objective for Preconditioned<'_> {
+    type State = Vec<f64>;
+    fn dim(&self) -> usize {
+        self.x.len()
+    }
+    fn state(&self) -> Vec<f64> {
+        self.x.clone()
+    }
+    fn set_state(&mut self, s: &Vec<f64>) {
+        self.x.copy_from_slice(s);
+    }
+    fn retract(&mut self, delta: &[f64]) {
+        self.x.iter_mut().zip(delta).for_each(|(x, d)| *x += d);
+    }
+    fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
+        self.quad.eval(&self.x, grad)
+    }
+    fn precondition(&mut self, v: &mut [f64]) -> bool {
+        let r = &self.m_inv * DVector::from_column_slice(v);
+        v.copy_from_slice(r.as_slice());
+        self.applied += 1;
+        true
+    }
+}
+
+#[test]
+fn lbfgs_takes_the_objectives_preconditioner_as_initial_inverse_hessian() {
+    // κ = 1e6: plain L-BFGS needs many iterations; with M = A (exact) the first preconditioned
+    // step is Newton's and lands on the minimum (the line search accepts α = 1), and with M's
+    // eigenvalues off by up to 30% it still needs only a few
+    let n = 30;
+    let quad = Quadratic::new(n, 1e6, 0.0);
+    let stop = StopCriteria {
+        grad_tol: 1e-8,
+        ..StopCriteria::default()
+    };
+    let mut plain = quad.objective(vec![0.0; n]);
+    let r_plain = lbfgs().minimize(&mut plain, &stop);
+    assert_eq!(r_plain.reason, StopReason::GradientTolerance, "{r_plain:?}");
+    // the same eigenvectors, eigenvalues off by up to 30%: M⁻¹A has κ ≤ 1.3/0.7
+    let eig = quad.a.clone().symmetric_eigen();
+    let scaled = DVector::from_fn(n, |i, _| {
+        eig.eigenvalues[i] * (1.0 + 0.3 * ((i * 7) as f64).sin())
+    });
+    let perturbed =
+        &eig.eigenvectors * DMatrix::from_diagonal(&scaled) * eig.eigenvectors.transpose();
+    // (CG's bound on κ ≤ 1.86 for the gradient's 1e14-fold reduction: 17 iterations at
+    // (√κ − 1)/(√κ + 1) ≈ 0.15 each; a third more for L-BFGS's memory of 10 < n pairs)
+    for (approx, max_iterations) in [(quad.a.clone(), 2), (perturbed, 23)] {
+        let mut obj = Preconditioned {
+            quad: &quad,
+            x: vec![0.0; n],
+            m_inv: approx.try_inverse().unwrap(),
+            applied: 0,
+        };
+        let r = lbfgs().minimize(&mut obj, &stop);
+        assert_eq!(r.reason, StopReason::GradientTolerance, "{r:?}");
+        assert!(r.iterations <= max_iterations, "{r:?} (plain: {r_plain:?})");
+        assert!(
+            r.iterations * 4 < r_plain.iterations,
+            "{r:?} (plain: {r_plain:?})"
+        );
+        assert!(obj.applied >= r.iterations);
+        assert!(max_err(&obj.x, quad.x_star.as_slice()) < 1e-6, "{r:?}");
+    }
+}
+
 #[test]
 fn lbfgs_rosenbrock_2d_and_10d() {
     for n in [2, 10] {

@@ -2,6 +2,7 @@
 //! LAMMPS data, through the content-addressed cache; several seeds run in parallel.
 
 use super::shape_cmd::ShapeSpecArgs;
+use crate::energy::GaussNewtonParams;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
@@ -103,6 +104,14 @@ pub struct PackArgs {
     /// L-BFGS memory: the number of (step, gradient change) pairs kept.
     #[arg(long, default_value_t = PROTOCOL_LBFGS_MEMORY)]
     lbfgs_memory: usize,
+    /// Shift μ of the Gauss–Newton preconditioner of L-BFGS, relative to the mean diagonal of
+    /// its contact stiffnesses; 0 turns the preconditioner off (plain γI). Spheres are never
+    /// preconditioned (their evaluations are cheaper than the factor).
+    #[arg(long, default_value_t = GaussNewtonParams::default().shift)]
+    precondition_shift: f64,
+    /// L-BFGS directions between rebuilds of the Gauss–Newton preconditioner.
+    #[arg(long, default_value_t = GaussNewtonParams::default().refresh)]
+    precondition_refresh: usize,
 }
 
 /// The per-step CSV of `--log`, opened at the first step (a cached packing has none), written
@@ -230,6 +239,15 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         "--force-balance must be in (0, 1), got {}",
         args.force_balance
     );
+    ensure!(
+        args.precondition_shift >= 0.0 && args.precondition_shift < 1.0,
+        "--precondition-shift must be in [0, 1) (0: no preconditioner), got {}",
+        args.precondition_shift
+    );
+    ensure!(
+        args.precondition_refresh >= 1,
+        "--precondition-refresh must be at least 1"
+    );
     if args.out.is_none() && !args.json && args.log.is_none() {
         bail!("nothing to do: give --out FILE, --json and/or --log FILE");
     }
@@ -252,6 +270,10 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             MinimizerArg::Lbfgs => Method::Fire(FireParams::default()),
             MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(args.lbfgs_memory)),
         },
+        preconditioner: (args.precondition_shift > 0.0).then_some(GaussNewtonParams {
+            shift: args.precondition_shift,
+            refresh: args.precondition_refresh,
+        }),
         ..Protocol1Params::default()
     };
     let cache = Cache::new(&args.cache);

@@ -30,6 +30,13 @@ pub fn interaction(c: &Contact, center_i: &Vector3<f64>, center_j: &Vector3<f64>
     it
 }
 
+/// u′(η) and u″(η) of the pair energy u = ½(1 − η²)² (η < 1): −2η(1 − η²) and 6η² − 2.
+#[inline]
+pub fn energy_derivatives(eta: f64) -> (f64, f64) {
+    let e2 = eta * eta;
+    (-2.0 * eta * (1.0 - e2), 6.0 * e2 - 2.0)
+}
+
 /// U and F of a solved contact whose point lies on the line of centres along n (two spheres),
 /// where both torques vanish exactly: l_i and l_j are parallel to F.
 pub fn central_interaction(c: &Contact) -> Interaction {

@@ -40,6 +40,10 @@ pub struct Counters {
     pub fallbacks: u64,
     /// Neighbour-list rebuilds.
     pub rebuilds: u64,
+    /// Gauss–Newton preconditioner factorisations (`energy::gauss_newton`).
+    pub preconditioner_builds: u64,
+    /// Of those, factorisations that failed (L-BFGS then used its γI).
+    pub preconditioner_failures: u64,
 }
 
 /// N particles of one shape in a cubic periodic box.
@@ -388,6 +392,9 @@ impl System {
         self.counters.evaluations += 1;
         grad.iter_mut().for_each(|g| *g = 0.0);
         let mut u = 0.0;
+        // the layout of `pair_gradient`, written out: this loop is a fifth of a sphere
+        // packing's evaluation, and going through the index arrays cost 20% of its wall time
+        // (the test `energy_grad_is_the_sum_of_pair_gradients` keeps the two the same)
         let il = 1.0 / self.rot_length;
         for c in &self.found {
             let it = &c.interaction;
@@ -403,6 +410,30 @@ impl System {
             }
         }
         Ok(u)
+    }
+
+    /// The gradient of one contact's energy in tangent coordinates: the first 2k entries of
+    /// (indices, values), k = `coords_per_particle`: −F_i (and −τ_i/ℓ), then −F_j (and −τ_j/ℓ).
+    #[inline]
+    pub fn pair_gradient(&self, c: &PairContact) -> ([usize; 12], [f64; 12]) {
+        let k = self.coords_per_particle();
+        let it = &c.interaction;
+        let (i, j) = (c.pair.i as usize, c.pair.j as usize);
+        let il = 1.0 / self.rot_length;
+        let (mut idx, mut g) = ([0usize; 12], [0.0; 12]);
+        for a in 0..3 {
+            idx[a] = k * i + a;
+            g[a] = -it.force_i[a];
+            idx[k + a] = k * j + a;
+            g[k + a] = -it.force_j[a];
+            if k == 6 {
+                idx[3 + a] = k * i + 3 + a;
+                g[3 + a] = -it.torque_i[a] * il;
+                idx[9 + a] = k * j + 3 + a;
+                g[9 + a] = -it.torque_j[a] * il;
+            }
+        }
+        (idx, g)
     }
 
     /// Total energy only.
@@ -474,6 +505,27 @@ mod tests {
                     "p={p}: fd {fd} vs analytic {an}"
                 );
             }
+        }
+    }
+
+    /// `energy_grad` accumulates exactly the layout `pair_gradient` states (the Gauss–Newton
+    /// preconditioner builds on the latter): the same bits, spheres (k = 3) and not (k = 6).
+    #[test]
+    fn energy_grad_is_the_sum_of_pair_gradients() {
+        for (p, axes) in [(1.0, [1.0; 3]), (1.5, [0.6, 1.0, 1.8])] {
+            let mut s = dense_system(p, axes, 30, 7.0, 11);
+            let k = s.coords_per_particle();
+            let mut g = vec![0.0; k * s.n()];
+            s.energy_grad(&mut g).unwrap();
+            assert!(s.last_contacts().len() > 5, "test needs contacts");
+            let mut sum = vec![0.0; g.len()];
+            for c in s.last_contacts() {
+                let (idx, gc) = s.pair_gradient(c);
+                for (&a, &v) in idx.iter().zip(&gc).take(2 * k) {
+                    sum[a] += v;
+                }
+            }
+            assert_eq!(sum, g, "p = {p}");
         }
     }
 

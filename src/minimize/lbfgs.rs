@@ -101,10 +101,13 @@ impl Minimizer for LbfgsParams {
             let start = obj.state();
             let mut steepest = memory.is_empty();
             let outcome = loop {
+                let mut preconditioned = false;
                 if steepest {
-                    d.iter_mut().zip(&g).for_each(|(di, gi)| *di = -gi);
+                    d.copy_from_slice(&g);
+                    preconditioned = obj.precondition(&mut d);
+                    d.iter_mut().for_each(|di| *di = -*di);
                 } else {
-                    memory.direction(&g, &mut d, &mut scratch.alpha);
+                    memory.direction(&g, &mut d, &mut scratch.alpha, |v| obj.precondition(v));
                 }
                 let slope = dot(&g, &d);
                 if slope.is_nan() || slope >= 0.0 {
@@ -123,7 +126,7 @@ impl Minimizer for LbfgsParams {
                     Some(max) => max / self.max_step_norm.of(&d),
                     None => f64::INFINITY,
                 };
-                let alpha0 = if steepest {
+                let alpha0 = if steepest && !preconditioned {
                     self.first_step / Norm::Euclidean.of(&d)
                 } else {
                     1.0
@@ -240,17 +243,26 @@ impl Memory {
         self.pairs.push_back((s, y, sy));
     }
 
-    /// d = −H g by the two-loop recursion (Nocedal & Wright Alg. 7.4), H₀ = γI with
-    /// γ = sᵀy/yᵀy of the newest pair. `alpha` holds at least `pairs.len()` scratch values.
-    fn direction(&self, g: &[f64], d: &mut [f64], alpha: &mut [f64]) {
+    /// d = −H g by the two-loop recursion (Nocedal & Wright Alg. 7.4), H₀ = M⁻¹ when
+    /// `precondition` applies one (an approximate Hessian, taken at its own scale), otherwise
+    /// γI with γ = sᵀy/yᵀy of the newest pair. `alpha` holds at least `pairs.len()` scratch values.
+    fn direction(
+        &self,
+        g: &[f64],
+        d: &mut [f64],
+        alpha: &mut [f64],
+        precondition: impl FnOnce(&mut [f64]) -> bool,
+    ) {
         d.copy_from_slice(g);
         for (i, (s, y, sy)) in self.pairs.iter().enumerate().rev() {
             let a = dot(s, d) / sy;
             alpha[i] = a;
             d.iter_mut().zip(y).for_each(|(di, yi)| *di -= a * yi);
         }
-        let gamma = self.pairs.back().map_or(1.0, |(_, y, sy)| sy / dot(y, y));
-        d.iter_mut().for_each(|di| *di *= gamma);
+        if !precondition(d) {
+            let gamma = self.pairs.back().map_or(1.0, |(_, y, sy)| sy / dot(y, y));
+            d.iter_mut().for_each(|di| *di *= gamma);
+        }
         for (i, (s, y, sy)) in self.pairs.iter().enumerate() {
             let b = dot(y, d) / sy;
             let c = alpha[i] - b;
@@ -536,7 +548,7 @@ mod tests {
         let mut m = Memory::new(5);
         m.push(vec![2.0], vec![6.0], 12.0);
         let mut d = [0.0];
-        m.direction(&[3.0], &mut d, &mut [0.0; 5]);
+        m.direction(&[3.0], &mut d, &mut [0.0; 5], |_| false);
         assert!((d[0] + 1.0).abs() < 1e-15);
     }
 

@@ -50,6 +50,12 @@ pub trait Objective {
     fn retract(&mut self, delta: &[f64]);
     /// Value and gradient (tangent coordinates) at the current state.
     fn value_grad(&mut self, grad: &mut [f64]) -> f64;
+    /// Replaces v by M⁻¹v for a symmetric positive definite approximation M of the Hessian at
+    /// the current state, and returns true; false (v untouched) when the objective has none.
+    /// L-BFGS takes M⁻¹ as its initial inverse Hessian.
+    fn precondition(&mut self, _v: &mut [f64]) -> bool {
+        false
+    }
 }
 
 /// A norm over tangent coordinates (gradients, steps).

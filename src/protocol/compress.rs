@@ -20,6 +20,13 @@
 //! evaluations, because near onset the quartic modes' stiffness vanishes with the pressure
 //! (prolate w = 1.5, N = 400, seed 1: 61k of 113k). `onset_all_shapes` asks for it anyway.
 //!
+//! L-BFGS starts each direction from the Gauss–Newton Hessian of the current contacts
+//! (`energy::gauss_newton`, block IC(0), rebuilt every 20 directions; not for spheres, whose
+//! closed-form evaluations are cheaper than the factor): near onset the contact
+//! stiffnesses exceed the soft modes' by the inverse overlap, and with γI alone the
+//! minimisations there took most of a packing's time (prolate w = 1.5, N = 400, five seeds:
+//! 54k–100k energy evaluations, median 41.8 s, against 18k–48k and 16.8 s preconditioned).
+//!
 //! A stalled minimiser looks jammed (physics.md): force balance is tested on the actual gradient,
 //! a stalled L-BFGS hands over to FIRE, and the final packing is confirmed by a second minimiser
 //! whose energy must not drop further.
@@ -50,7 +57,7 @@
 use super::objective::EnergyObjective;
 use super::search::{s_target, Bracket, SearchMethod};
 use crate::contact::ContactError;
-use crate::energy::{force_balance, network, Network, System};
+use crate::energy::{force_balance, network, GaussNewtonParams, Network, System};
 use crate::minimize::{FireParams, LbfgsParams, Method, Minimizer, Norm, StopCriteria, StopReason};
 use serde::{Deserialize, Serialize};
 
@@ -85,6 +92,12 @@ pub struct Protocol1Params {
     /// Second minimiser: takes over when the main one stalls, and confirms the final minimum.
     /// Default FIRE.
     pub confirm: Method,
+    /// L-BFGS's initial inverse Hessian: the Gauss–Newton Hessian of the current contacts
+    /// (`energy::gauss_newton`), or `None` for the plain γI. Default: on, default settings.
+    /// Not used for spheres (`relax`).
+    /// (Packing files written before it existed read as `None`, as they were computed.)
+    #[serde(default)]
+    pub preconditioner: Option<GaussNewtonParams>,
     /// Largest number of compression/decompression steps. Default 2000.
     pub max_steps: usize,
     /// Iterations per minimisation round. Default 20 000.
@@ -107,6 +120,7 @@ impl Default for Protocol1Params {
             phi_init: 0.1,
             minimizer: Method::Lbfgs(protocol_lbfgs(PROTOCOL_LBFGS_MEMORY)),
             confirm: Method::Fire(FireParams::default()),
+            preconditioner: Some(GaussNewtonParams::default()),
             max_steps: 2000,
             max_iterations: 20_000,
             confirm_tol: 1e-3,
@@ -301,7 +315,11 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
         } else {
             params.minimizer
         };
-        let mut obj = EnergyObjective::new(system);
+        // Spheres are not preconditioned: their pair solve is a closed form, and building and
+        // applying the factor cost more than the evaluations it saves (N = 400, five seeds:
+        // median 3.8 s preconditioned, 2.8 s without).
+        let preconditioner = params.preconditioner.filter(|_| !system.shape.is_sphere());
+        let mut obj = EnergyObjective::new(system).with_preconditioner(preconditioner);
         let report = method.minimize(&mut obj, &stop);
         if let Some(e) = obj.failure.take() {
             return Err(e.into());

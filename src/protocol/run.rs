@@ -60,6 +60,14 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
         "contact_fallbacks".into(),
         j.system.counters.fallbacks.into(),
     );
+    extra.insert(
+        "preconditioner_builds".into(),
+        j.system.counters.preconditioner_builds.into(),
+    );
+    extra.insert(
+        "preconditioner_failures".into(),
+        j.system.counters.preconditioner_failures.into(),
+    );
     if let Some(a) = &j.at_u_tol {
         extra.insert(
             "at_u_tol".into(),
