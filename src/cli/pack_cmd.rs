@@ -106,7 +106,7 @@ pub struct PackArgs {
     lbfgs_memory: usize,
     /// Shift μ of the Gauss–Newton preconditioner of L-BFGS, relative to the mean diagonal of
     /// its contact stiffnesses; 0 turns the preconditioner off (plain γI). Spheres are never
-    /// preconditioned (their evaluations are cheaper than the factor).
+    /// preconditioned (with their closed-form evaluations it breaks even).
     #[arg(long, default_value_t = GaussNewtonParams::default().shift)]
     precondition_shift: f64,
     /// L-BFGS directions between rebuilds of the Gauss–Newton preconditioner.

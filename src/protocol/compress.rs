@@ -22,7 +22,7 @@
 //!
 //! L-BFGS starts each direction from the Gauss–Newton Hessian of the current contacts
 //! (`energy::gauss_newton`, block IC(0), rebuilt every 20 directions; not for spheres, whose
-//! closed-form evaluations are cheaper than the factor): near onset the contact
+//! closed-form evaluations make it break even, `relax`): near onset the contact
 //! stiffnesses exceed the soft modes' by the inverse overlap, and with γI alone the
 //! minimisations there took most of a packing's time (prolate w = 1.5, N = 400, five seeds:
 //! 54k–100k energy evaluations, median 41.8 s, against 18k–48k and 16.8 s preconditioned).
@@ -315,9 +315,10 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
         } else {
             params.minimizer
         };
-        // Spheres are not preconditioned: their pair solve is a closed form, and building and
-        // applying the factor cost more than the evaluations it saves (N = 400, five seeds:
-        // median 3.8 s preconditioned, 2.8 s without).
+        // Spheres are not preconditioned: their pair solve is a closed form, so the factor
+        // costs as much as the evaluations it saves (N = 400, seeds 1–5, one machine state:
+        // mean 3.5 s either way, medians 3.2 s preconditioned and 3.6–3.8 s plain, at 31k
+        // against 51k evaluations), and the plain minimiser keeps their packings as they were.
         let preconditioner = params.preconditioner.filter(|_| !system.shape.is_sphere());
         let mut obj = EnergyObjective::new(system).with_preconditioner(preconditioner);
         let report = method.minimize(&mut obj, &stop);
