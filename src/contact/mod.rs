@@ -6,8 +6,7 @@
 //! | pair | method | file |
 //! |---|---|---|
 //! | two spheres | closed form η = \|r\|/(R_i + R_j) | `sphere.rs` |
-//! | p = 1, cold | Perram–Wertheim: 1-D maximisation in λ, inner minimum in closed form | `ellipsoid.rs` |
-//! | p = 1, warm | primal (below): ψ = f is quadratic, one cheap Newton step from the last solution | `primal.rs` |
+//! | p = 1 | Perram–Wertheim: 1-D maximisation in λ, inner minimum in closed form | `ellipsoid.rs` |
 //! | p > 1 | primal: Newton on the tangency system of the squared gauges ψ = f^{1/p} | `primal.rs` |
 //! | p < 1 | support form: Newton on min h_i(−n) + h_j(n) over r·n = 1 | `support.rs` |
 //!
@@ -245,14 +244,11 @@ pub fn contact(
             &pose_j.center,
         );
     }
-    let order: &[Method] = if settings.special_cases && p == 1.0 && warm.is_none() {
+    let order: &[Method] = if settings.special_cases && p == 1.0 {
+        // p = 1, cold or warm: Perram–Wertheim's 1-D Newton in λ, C(λ) solved by its adjugate,
+        // is the cheapest (contact_speed_accuracy: warm 185 ns against the primal's 208 ns; a
+        // jammed prolate packing's evaluation 0.35 against 0.39 ms).
         &[Method::PerramWertheim, Method::Primal, Method::Support]
-    } else if settings.special_cases && p == 1.0 {
-        // Warm, p = 1: ψ = f is quadratic and the primal takes one Newton step from a nearby
-        // solution. (Since Perram–Wertheim solves C(λ) by its adjugate, its warm solve is the
-        // cheaper one on contact_speed_accuracy, 185 against 208 ns; the order is kept until
-        // the packings it moves are recomputed with it.)
-        &[Method::Primal, Method::PerramWertheim, Method::Support]
     } else if p >= 1.0 {
         &[Method::Primal, Method::Support]
     } else {
