@@ -12,12 +12,15 @@ use superjam::minimize::{
 // ---------------------------------------------------------------------------------------------
 
 /// A function on Rⁿ (retraction x ← x + δ). Counts how many retracts did not directly follow a
-/// `set_state` (L-BFGS's line search must always restart from its start point).
+/// `set_state` (L-BFGS's line search must always restart from its start point). With `m_inv`
+/// set it offers M⁻¹ as preconditioner, counting the directions it was applied to.
 struct Flat<F: FnMut(&[f64], &mut [f64]) -> f64> {
     x: Vec<f64>,
     f: F,
     just_set: bool,
     loose_retracts: usize,
+    m_inv: Option<DMatrix<f64>>,
+    preconditioned: usize,
 }
 
 impl<F: FnMut(&[f64], &mut [f64]) -> f64> Flat<F> {
@@ -27,6 +30,8 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> Flat<F> {
             f,
             just_set: false,
             loose_retracts: 0,
+            m_inv: None,
+            preconditioned: 0,
         }
     }
 
@@ -58,6 +63,15 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Flat<F> {
     fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
         self.just_set = false;
         (self.f)(&self.x, grad)
+    }
+    fn precondition(&mut self, v: &mut [f64]) -> bool {
+        let Some(m_inv) = &self.m_inv else {
+            return false;
+        };
+        let r = m_inv * DVector::from_column_slice(v);
+        v.copy_from_slice(r.as_slice());
+        self.preconditioned += 1;
+        true
     }
 }
 
@@ -245,39 +259,6 @@ fn lbfgs_quadratic_exact_minimum_in_about_n_iterations() {
     }
 }
 
-/// A quadratic that offers a preconditioner M⁻¹ (from `approx`, an SPD approximation of A).
-struct Preconditioned<'a> {
-    quad: &'a Quadratic,
-    x: Vec<f64>,
-    m_inv: DMatrix<f64>,
-    applied: usize,
-}
-
-impl Objective for Preconditioned<'_> {
-    type State = Vec<f64>;
-    fn dim(&self) -> usize {
-        self.x.len()
-    }
-    fn state(&self) -> Vec<f64> {
-        self.x.clone()
-    }
-    fn set_state(&mut self, s: &Vec<f64>) {
-        self.x.copy_from_slice(s);
-    }
-    fn retract(&mut self, delta: &[f64]) {
-        self.x.iter_mut().zip(delta).for_each(|(x, d)| *x += d);
-    }
-    fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
-        self.quad.eval(&self.x, grad)
-    }
-    fn precondition(&mut self, v: &mut [f64]) -> bool {
-        let r = &self.m_inv * DVector::from_column_slice(v);
-        v.copy_from_slice(r.as_slice());
-        self.applied += 1;
-        true
-    }
-}
-
 #[test]
 fn lbfgs_takes_the_objectives_preconditioner_as_initial_inverse_hessian() {
     // κ = 1e6: plain L-BFGS needs many iterations; with M = A (exact) the first preconditioned
@@ -302,12 +283,8 @@ fn lbfgs_takes_the_objectives_preconditioner_as_initial_inverse_hessian() {
     // (CG's bound on κ ≤ 1.86 for the gradient's 1e14-fold reduction: 17 iterations at
     // (√κ − 1)/(√κ + 1) ≈ 0.15 each; a third more for L-BFGS's memory of 10 < n pairs)
     for (approx, max_iterations) in [(quad.a.clone(), 2), (perturbed, 23)] {
-        let mut obj = Preconditioned {
-            quad: &quad,
-            x: vec![0.0; n],
-            m_inv: approx.try_inverse().unwrap(),
-            applied: 0,
-        };
+        let mut obj = quad.objective(vec![0.0; n]);
+        obj.m_inv = Some(approx.try_inverse().unwrap());
         let r = lbfgs().minimize(&mut obj, &stop);
         assert_eq!(r.reason, StopReason::GradientTolerance, "{r:?}");
         assert!(r.iterations <= max_iterations, "{r:?} (plain: {r_plain:?})");
@@ -315,8 +292,9 @@ fn lbfgs_takes_the_objectives_preconditioner_as_initial_inverse_hessian() {
             r.iterations * 4 < r_plain.iterations,
             "{r:?} (plain: {r_plain:?})"
         );
-        assert!(obj.applied >= r.iterations);
+        assert!(obj.preconditioned >= r.iterations);
         assert!(max_err(&obj.x, quad.x_star.as_slice()) < 1e-6, "{r:?}");
+        assert_eq!(obj.loose_retracts, 0);
     }
 }
 

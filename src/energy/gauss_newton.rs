@@ -18,8 +18,9 @@
 //! M has a k×k block (k = 6, or 3 for spheres) per particle and per pair in contact. Its exact
 //! Cholesky factor fills in to about half of a dense one at N = 400 (a small 3D network), and a
 //! solve with it costs more than an energy evaluation; the block incomplete factor IC(0) keeps
-//! L to M's own block pattern (block row I of L has the blocks of M's lower triangle), for a
-//! solve that costs a fifth of an evaluation and a build of about three. Prolate w = 1.5,
+//! L to M's own block pattern (block row I of L has the blocks of M's lower triangle): at
+//! N = 400 (prolate, jammed) a solve costs a quarter of an energy evaluation (0.11 against
+//! 0.45 ms) and a build about four (1.8 ms). Prolate w = 1.5,
 //! N = 400, seeds 1–5, five-seed median wall time: 41.8 s plain, 34.2 s with the exact factor,
 //! 16.8 s with IC(0) (shift 0.1; 0.03 gave 20.7 s and 0.3 25.0 s).
 //!
