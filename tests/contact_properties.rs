@@ -6,7 +6,9 @@ use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use superjam::contact::Method;
-use superjam::contact::{contact, Contact, ContactError, SolverSettings, WarmStart};
+use superjam::contact::{
+    contact, contact_update, Contact, ContactError, SolverSettings, WarmStart,
+};
 use superjam::energy::interaction;
 use superjam::geometry::{Pose, Shape, ASPECT_MAX};
 
@@ -776,6 +778,7 @@ fn warm_start_agrees_and_is_no_slower() {
         let mut w = Worst::default();
         let (mut cold_its, mut warm_its, mut n) = (0u32, 0u32, 0u32);
         let mut stale: Option<WarmStart> = None;
+        let mut stale_slot: Option<WarmStart> = None;
         for case in 0..60 {
             let eta = rng.random_range(0.5..1.5);
             let pair = random_pair(&mut rng, p, 8.0, eta);
@@ -854,6 +857,38 @@ fn warm_start_agrees_and_is_no_slower() {
                 );
             }
             stale = Some(ws);
+            // The packings' path: `contact_update` keeps the anchors of the powers and roots in
+            // the warm start. From this pair's (solved cold, then moved) and from a stale pair's,
+            // the same answer, and the slot left holding it.
+            let mut slot = None;
+            contact_update(&pair.si, &pair.pi, &pair.sj, &pair.pj, &set, &mut slot).unwrap();
+            let fresh = slot;
+            for (what, mut s) in [("anchored", fresh), ("stale anchored", stale_slot)] {
+                if s.is_none() {
+                    continue;
+                }
+                let c = contact_update(&moved.si, &moved.pi, &moved.sj, &moved.pj, &set, &mut s)
+                    .unwrap_or_else(|e| panic!("p={p} case {case}: {what}: {e}"));
+                let slack = certified(&cold, &moved) + certified(&c, &moved);
+                let mut ignore = Worst::default();
+                agree(
+                    &format!("p={p} case {case} {what}"),
+                    &c,
+                    cold.eta,
+                    slack,
+                    cold.point,
+                    cold.normal,
+                    ell,
+                    XN_TOL,
+                    XN_TOL,
+                    &mut ignore,
+                    &mut failures,
+                );
+                let left = s.expect("a solved pair keeps its warm start");
+                assert_eq!(left.eta, c.eta, "{what}");
+                assert_eq!(left.normal, c.normal, "{what}");
+            }
+            stale_slot = fresh;
         }
         report.push(format!(
             "p={p}: mean iterations cold {:.1}, warm {:.1}; worst [{}]",

@@ -54,6 +54,7 @@ pub(crate) fn warm_start_of(sys: &System, c: &PairContact) -> crate::contact::Wa
         normal: c.normal,
         lambda: 0.5,
         eta: c.eta,
+        anchors: Default::default(),
     }
 }
 

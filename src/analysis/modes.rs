@@ -44,7 +44,7 @@ impl Spectrum {
 /// Symmetric eigendecomposition of `m` (d_f coordinates per particle, translations first).
 pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
     let n = m.nrows();
-    if n < 3 || n % dof != 0 {
+    if n < 3 || !n.is_multiple_of(dof) {
         return Err(AnalysisError::Input(format!(
             "dynamical matrix of dimension {n} for d_f = {dof}"
         )));
@@ -354,7 +354,7 @@ fn probe(
 ) -> Result<DeltaUCurve, AnalysisError> {
     let e: Vec<f64> = spec.vectors.col(mode).iter().copied().collect();
     let dir = state.basis.to_system(&e);
-    let total = index % settings.total_every.max(1) == 0;
+    let total = index.is_multiple_of(settings.total_every.max(1));
     let from = settings.classify_min * (state.n_prime() as f64).sqrt() * (1.0 - 1e-9);
     let grid: Vec<f64> = if total {
         grid.to_vec()

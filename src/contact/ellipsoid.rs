@@ -4,7 +4,7 @@
 //! X = r − (1 − λ) P_i u and the normal n ∝ u = C⁻¹ r.
 
 use super::pair::{PairFrame, Spd3};
-use super::{finish, Attempt, Candidate, Method, SolverSettings, StepMonitor, WarmStart};
+use super::{finish, Attempt, Candidate, Method, SolverSettings, Start, StepMonitor};
 use nalgebra::{Matrix3, Vector3};
 
 fn shape_matrix(axes: Vector3<f64>, rot: &Matrix3<f64>) -> Matrix3<f64> {
@@ -12,11 +12,7 @@ fn shape_matrix(axes: Vector3<f64>, rot: &Matrix3<f64>) -> Matrix3<f64> {
     rot * d2 * rot.transpose()
 }
 
-pub(crate) fn solve(
-    frame: &PairFrame,
-    settings: &SolverSettings,
-    warm: Option<&WarmStart>,
-) -> Attempt {
+pub(crate) fn solve(frame: &PairFrame, settings: &SolverSettings, warm: Option<&Start>) -> Attempt {
     let pi = shape_matrix(frame.shape_i.axes(), &frame.rot_i);
     let aj = frame.shape_j.axes();
     let pj = Matrix3::from_diagonal(&aj.component_mul(&aj));

@@ -26,6 +26,7 @@ mod support;
 
 use crate::geometry::{Pose, Shape};
 use nalgebra::Vector3;
+pub use pair::PairAnchors;
 use pair::PairFrame;
 use serde::{Deserialize, Serialize};
 
@@ -116,16 +117,57 @@ pub struct WarmStart {
     pub normal: Vector3<f64>,
     pub lambda: f64,
     pub eta: f64,
+    /// The anchors of the powers and roots the pair's solves take ([`PairAnchors`]), updated by
+    /// [`contact_update`] and [`certainly_apart`].
+    pub anchors: PairAnchors,
+}
+
+impl WarmStart {
+    /// The solution part.
+    pub(crate) fn start(&self) -> Start {
+        Start {
+            point_rel_j: self.point_rel_j,
+            normal: self.normal,
+            lambda: self.lambda,
+            eta: self.eta,
+        }
+    }
+
+    /// Takes the solution `c` of the pair (j's centre `center_j`) as the next start, keeping
+    /// the anchors.
+    pub fn update(&mut self, c: &Contact, center_j: &Vector3<f64>) {
+        self.point_rel_j = c.point - center_j;
+        self.normal = c.normal;
+        self.lambda = c.lambda;
+        self.eta = c.eta;
+    }
+}
+
+/// What a solve starts from: the last solution of the pair, if any, and the anchors it takes
+/// and leaves.
+struct From<'a> {
+    start: Option<Start>,
+    anchors: &'a mut PairAnchors,
+}
+
+/// The solution part of a warm start, at the scale a method works at.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Start {
+    pub point_rel_j: Vector3<f64>,
+    pub normal: Vector3<f64>,
+    pub lambda: f64,
+    pub eta: f64,
 }
 
 impl Contact {
-    /// The state to warm-start the next solve of this pair from.
+    /// The state to warm-start the next solve of this pair from (no anchors yet).
     pub fn warm_start(&self, center_j: &Vector3<f64>) -> WarmStart {
         WarmStart {
             point_rel_j: self.point - center_j,
             normal: self.normal,
             lambda: self.lambda,
             eta: self.eta,
+            anchors: PairAnchors::default(),
         }
     }
 }
@@ -235,6 +277,61 @@ pub fn contact(
     settings: &SolverSettings,
     warm: Option<&WarmStart>,
 ) -> Result<Contact, ContactError> {
+    let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
+    let from = From {
+        start: warm.map(WarmStart::start),
+        anchors: &mut anchors,
+    };
+    dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
+}
+
+/// [`contact`] for a pair solved again and again (a packing's energy evaluations): starts from
+/// `warm` if there is one, and leaves there the state to start the next solve from, the solution
+/// and the anchors of the powers and roots its evaluations took (cleared on failure).
+pub fn contact_update(
+    shape_i: &Shape,
+    pose_i: &Pose,
+    shape_j: &Shape,
+    pose_j: &Pose,
+    settings: &SolverSettings,
+    warm: &mut Option<WarmStart>,
+) -> Result<Contact, ContactError> {
+    let start = warm.as_ref().map(WarmStart::start);
+    let mut cold = PairAnchors::default();
+    let anchors = match warm.as_mut() {
+        Some(w) => &mut w.anchors,
+        None => &mut cold,
+    };
+    let result = dispatch(
+        shape_i,
+        pose_i,
+        shape_j,
+        pose_j,
+        settings,
+        From { start, anchors },
+    );
+    match (&result, warm.as_mut()) {
+        (Ok(c), Some(w)) => w.update(c, &pose_j.center),
+        (Ok(c), None) => {
+            *warm = Some(WarmStart {
+                anchors: cold,
+                ..c.warm_start(&pose_j.center)
+            })
+        }
+        (Err(_), _) => *warm = None,
+    }
+    result
+}
+
+/// The dispatch of [`contact`], from `start` with `anchors`.
+fn dispatch(
+    shape_i: &Shape,
+    pose_i: &Pose,
+    shape_j: &Shape,
+    pose_j: &Pose,
+    settings: &SolverSettings,
+    from: From,
+) -> Result<Contact, ContactError> {
     let p = shape_i.p();
     if settings.special_cases && shape_i.is_sphere() && shape_j.is_sphere() {
         return contact_spheres(
@@ -254,27 +351,30 @@ pub fn contact(
     } else {
         &[Method::Support, Method::Primal]
     };
-    solve_in_order(order, shape_i, pose_i, shape_j, pose_j, settings, warm)
+    solve_in_order(order, shape_i, pose_i, shape_j, pose_j, settings, from)
 }
 
-/// A certificate that two particles do not overlap, from any direction `n` (lab frame, from j
-/// toward i, e.g. a previous contact normal): η ≥ r_ij·n / (h_i(−n) + h_j(n)), so a bound ≥ 1
-/// proves η ≥ 1 (no energy, no force) without solving. Two support-function evaluations.
+/// A certificate that two particles do not overlap, from the normal of an earlier solve of the
+/// pair (lab frame, from j toward i): η ≥ r_ij·n / (h_i(−n) + h_j(n)), so a bound ≥ 1 proves
+/// η ≥ 1 (no energy, no force) without solving. Two support-function evaluations, taken at the
+/// direction's scale r·n = 1 (the bound is scale-free), where the support form's anchors lie:
+/// `warm`'s anchors serve them and keep them for the next check.
 pub fn certainly_apart(
     shape_i: &Shape,
     pose_i: &Pose,
     shape_j: &Shape,
     pose_j: &Pose,
-    n: &Vector3<f64>,
+    warm: &mut WarmStart,
 ) -> bool {
-    let r = pose_i.center - pose_j.center;
-    let rn = r.dot(n);
+    let normal = warm.normal;
+    let frame = PairFrame::new(shape_i, pose_i, shape_j, pose_j, &mut warm.anchors);
+    let n = frame.frame(&normal);
+    let rn = frame.r.dot(&n);
     if rn.is_nan() || rn <= 0.0 {
         return false;
     }
-    let hi = shape_i.support(&pose_i.to_body(&-n));
-    let hj = shape_j.support(&pose_j.to_body(n));
-    rn >= hi + hj
+    let (hi, hj) = frame.supports(&(n * (1.0 / rn)));
+    hi + hj <= 1.0
 }
 
 /// Like [`contact`] but with exactly one method and no fallback (for cross-checks and the
@@ -296,7 +396,12 @@ pub fn contact_with(
     if !applicable {
         return Err(ContactError::NotApplicable(method));
     }
-    solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, warm)
+    let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
+    let from = From {
+        start: warm.map(WarmStart::start),
+        anchors: &mut anchors,
+    };
+    solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
 }
 
 fn solve_in_order(
@@ -306,7 +411,7 @@ fn solve_in_order(
     shape_j: &Shape,
     pose_j: &Pose,
     settings: &SolverSettings,
-    warm: Option<&WarmStart>,
+    from: From,
 ) -> Result<Contact, ContactError> {
     if shape_i.p() != shape_j.p() {
         return Err(ContactError::MixedP {
@@ -314,7 +419,13 @@ fn solve_in_order(
             p_j: shape_j.p(),
         });
     }
-    let frame = PairFrame::new(shape_i, pose_i, shape_j, pose_j);
+    // The warm start's anchors serve this solve's first evaluations (the pair has moved a
+    // little) and keep its last ones for the next.
+    let From {
+        start: warm,
+        anchors,
+    } = from;
+    let mut frame = PairFrame::new(shape_i, pose_i, shape_j, pose_j, anchors);
     let rn = frame.r_norm;
     if !rn.is_finite() {
         return Err(ContactError::NonFinite);
@@ -337,18 +448,18 @@ fn solve_in_order(
     } else {
         kappa
     };
-    let frame = frame.scaled(kappa);
+    frame.scale_by(kappa);
     let inv_kappa = 1.0 / kappa;
-    let warm = warm.map(|w| WarmStart {
+    let warm = warm.map(|w| Start {
         point_rel_j: w.point_rel_j * inv_kappa,
         eta: w.eta * inv_kappa,
-        ..*w
+        ..w
     });
     let warm = warm.as_ref();
     if let Some(w) = warm {
-        // The last η predicts this solve's gauge root (the pair has moved a little). The support
-        // roots are anchored where the scale of the direction they take is known: by the
-        // support form at its iterates, by `finish` at the certificate's direction.
+        // The last η predicts the gauge root (the pair has moved a little). The support roots
+        // are anchored where the scale of the direction they take is known: by the support form
+        // at its iterates, by `finish` at the certificate's direction.
         frame.anchor_gauge(w.eta);
     }
     let mut iterations = 0;

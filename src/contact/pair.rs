@@ -4,11 +4,13 @@
 //! Evaluations of each particle's implicit and support functions, and the certificate that bounds
 //! η from both sides.
 
-use crate::geometry::{AnchoredRoot, Pose, Shape, SupportJet};
+use crate::geometry::{Anchor, AnchoredRoot, Pose, Shape, SupportJet};
 use nalgebra::{Matrix3, Vector3};
+use std::cell::Cell;
 
-/// Two posed particles of the same p, in j's body frame, with the roots its evaluations take
-/// anchored at their last exact values (`AnchoredRoot`): one solve's evaluations lie close together.
+/// Two posed particles of the same p, in j's body frame, with the roots and powers its evaluations
+/// take anchored at their last exact values (`AnchoredRoot`, `Anchor`): one solve's evaluations lie
+/// close together.
 #[derive(Clone, Debug)]
 pub struct PairFrame<'a> {
     pub shape_i: &'a Shape,
@@ -24,9 +26,29 @@ pub struct PairFrame<'a> {
     /// j's rotation (frame → lab), to report results in the lab frame.
     pub to_lab: Matrix3<f64>,
     /// Support roots of i and j, and the gauge root f^{1/(2p)} (shared: same p).
-    root_hi: AnchoredRoot,
-    root_hj: AnchoredRoot,
-    root_g: AnchoredRoot,
+    root_hi: AnchoredRoot<'a>,
+    root_hj: AnchoredRoot<'a>,
+    root_g: AnchoredRoot<'a>,
+    /// Per-coordinate anchors of each particle's support powers |a_k n_k|^q and implicit
+    /// powers |x_k/a_k|^{2p} (i, j): they serve a solve's later iterates and its certificate.
+    pow_hi: &'a [Cell<Anchor>; 3],
+    pow_hj: &'a [Cell<Anchor>; 3],
+    pow_fi: [Cell<Anchor>; 3],
+    pow_fj: [Cell<Anchor>; 3],
+}
+
+/// The anchors of a pair's support powers (i, j), support roots and gauge root (see
+/// [`PairFrame`]), kept in its warm start and updated by each solve from it, so that the next
+/// solve, a small motion later, finds its first evaluations anchored. They save `powf` calls
+/// only: a solve's result does not depend on them beyond rounding. The implicit powers are not
+/// kept: each solve anchors them at its own support points.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairAnchors {
+    pow_hi: [Anchor; 3],
+    pow_hj: [Anchor; 3],
+    root_hi: Anchor,
+    root_hj: Anchor,
+    root_g: Anchor,
 }
 
 /// A squared gauge ψ = f^{1/p} (degree-2 homogeneous, so Newton behaves as on a quadratic form;
@@ -39,7 +61,20 @@ pub struct PsiEval {
 }
 
 impl<'a> PairFrame<'a> {
-    pub fn new(shape_i: &'a Shape, pose_i: &'a Pose, shape_j: &'a Shape, pose_j: &'a Pose) -> Self {
+    pub fn new(
+        shape_i: &'a Shape,
+        pose_i: &'a Pose,
+        shape_j: &'a Shape,
+        pose_j: &'a Pose,
+        anchors: &'a mut PairAnchors,
+    ) -> Self {
+        let PairAnchors {
+            pow_hi,
+            pow_hj,
+            root_hi,
+            root_hj,
+            root_g,
+        } = anchors;
         let rj = pose_j.rotation();
         let r = rj.tr_mul(&(pose_i.center - pose_j.center));
         PairFrame {
@@ -50,20 +85,21 @@ impl<'a> PairFrame<'a> {
             r_norm: r.norm(),
             scale: 0.5 * (shape_i.bounding_radius() + shape_j.bounding_radius()),
             to_lab: *rj,
-            root_hi: AnchoredRoot::new(shape_i.root_h(), shape_i.pow_h()),
-            root_hj: AnchoredRoot::new(shape_j.root_h(), shape_j.pow_h()),
-            root_g: AnchoredRoot::new(shape_i.root_f(), shape_i.pow_f()),
+            root_hi: AnchoredRoot::new(shape_i.root_h(), Cell::from_mut(root_hi)),
+            root_hj: AnchoredRoot::new(shape_j.root_h(), Cell::from_mut(root_hj)),
+            root_g: AnchoredRoot::new(shape_i.root_f(), Cell::from_mut(root_g)),
+            pow_hi: Cell::from_mut(pow_hi).as_array_of_cells(),
+            pow_hj: Cell::from_mut(pow_hj).as_array_of_cells(),
+            pow_fi: Default::default(),
+            pow_fj: Default::default(),
         }
     }
 
-    /// The same pair with r scaled by 1/κ (the solvers work where η ≈ 1).
-    pub fn scaled(self, kappa: f64) -> Self {
+    /// Scales r by 1/κ (the solvers work where η ≈ 1).
+    pub fn scale_by(&mut self, kappa: f64) {
         let inv = 1.0 / kappa;
-        PairFrame {
-            r: self.r * inv,
-            r_norm: self.r_norm * inv,
-            ..self
-        }
+        self.r *= inv;
+        self.r_norm *= inv;
     }
 
     /// Anchors the roots at a (near-)solution: η, tangency point x and a normal n (frame; h is
@@ -114,8 +150,8 @@ impl<'a> PairFrame<'a> {
     #[inline]
     pub fn gauges(&self, x: &Vector3<f64>) -> (f64, f64) {
         (
-            self.gauge_from_f(self.shape_i.f(&self.body_i(x))),
-            self.gauge_from_f(self.shape_j.f(x)),
+            self.gauge_from_f(self.f_i_value(x)),
+            self.gauge_from_f(self.f_j_value(x)),
         )
     }
 
@@ -124,8 +160,8 @@ impl<'a> PairFrame<'a> {
     pub fn supports(&self, n: &Vector3<f64>) -> (f64, f64) {
         (
             self.shape_i
-                .support_with(&self.rot_i.tr_mul(&-n), &self.root_hi),
-            self.shape_j.support_with(n, &self.root_hj),
+                .support_with(&self.rot_i.tr_mul(&-n), &self.root_hi, self.pow_hi),
+            self.shape_j.support_with(n, &self.root_hj, self.pow_hj),
         )
     }
 
@@ -135,8 +171,12 @@ impl<'a> PairFrame<'a> {
     pub fn centre_line(&self) -> (f64, Vector3<f64>) {
         let d = self.r_norm;
         let rhat = self.r * (1.0 / d);
-        let rho_i = 1.0 / self.gauge_from_f(self.shape_i.f(&self.rot_i.tr_mul(&-rhat)));
-        let rho_j = 1.0 / self.gauge_from_f(self.shape_j.f(&rhat));
+        let rho_i = 1.0
+            / self.gauge_from_f(
+                self.shape_i
+                    .f_with(&self.rot_i.tr_mul(&-rhat), &self.pow_fi),
+            );
+        let rho_j = 1.0 / self.gauge_from_f(self.f_j_value(&rhat));
         let eta0 = d / (rho_i + rho_j);
         (eta0, rhat * (rho_j * eta0))
     }
@@ -158,8 +198,8 @@ impl<'a> PairFrame<'a> {
     #[inline]
     pub fn upper_bound(&self, x: &Vector3<f64>) -> f64 {
         // max(g_i, g_j) = max(f_i, f_j)^{1/(2p)}: one root instead of two (same p)
-        let fi = self.shape_i.f(&self.body_i(x));
-        let fj = self.shape_j.f(x);
+        let fi = self.f_i_value(x);
+        let fj = self.f_j_value(x);
         self.gauge_from_f(fi.max(fj))
     }
 
@@ -215,35 +255,43 @@ impl<'a> PairFrame<'a> {
     /// f_i alone.
     #[inline]
     pub fn f_i_value(&self, x: &Vector3<f64>) -> f64 {
-        self.shape_i.f(&self.body_i(x))
+        self.shape_i.f_with(&self.body_i(x), &self.pow_fi)
     }
     /// f_j alone.
     #[inline]
     pub fn f_j_value(&self, x: &Vector3<f64>) -> f64 {
-        self.shape_j.f(x)
+        self.shape_j.f_with(x, &self.pow_fj)
     }
 
     /// ψ_i alone (no derivatives), for line searches.
     #[inline]
     pub fn psi_i_value(&self, x: &Vector3<f64>) -> f64 {
-        self.shape_i.psi_from_f(self.shape_i.f(&self.body_i(x)))
+        self.shape_i.psi_from_f(self.f_i_value(x))
     }
     /// ψ_j alone.
     #[inline]
     pub fn psi_j_value(&self, x: &Vector3<f64>) -> f64 {
-        self.shape_j.psi_from_f(self.shape_j.f(x))
+        self.shape_j.psi_from_f(self.f_j_value(x))
     }
 
     /// The support jet of i at −n (body frame of i: the direction is R_iᵀ(−n)).
     #[inline]
     pub fn support_jet_i(&self, n: &Vector3<f64>) -> SupportJet {
         self.shape_i
-            .support_jet_with(&self.rot_i.tr_mul(&-n), &self.root_hi)
+            .support_jet_with(&self.rot_i.tr_mul(&-n), &self.root_hi, self.pow_hi)
     }
     /// The support jet of j at n.
     #[inline]
     pub fn support_jet_j(&self, n: &Vector3<f64>) -> SupportJet {
-        self.shape_j.support_jet_with(n, &self.root_hj)
+        self.shape_j.support_jet_with(n, &self.root_hj, self.pow_hj)
+    }
+
+    /// Anchors both particles' implicit powers at the support points of jets `ji` (of i at −n)
+    /// and `jj` (of j at n): the certificate's point lies near them.
+    #[inline]
+    pub fn anchor_implicit(&self, ji: &SupportJet, jj: &SupportJet) {
+        self.shape_i.anchor_implicit(ji, &self.pow_fi);
+        self.shape_j.anchor_implicit(jj, &self.pow_fj);
     }
 }
 

@@ -15,9 +15,7 @@
 //! converge within a few steps hands over to the cold ψ iteration.
 
 use super::pair::{solve_spd3_scaled, PairFrame, PsiEval};
-use super::{
-    extrapolate, finish, Attempt, Candidate, Method, SolverSettings, StepMonitor, WarmStart,
-};
+use super::{extrapolate, finish, Attempt, Candidate, Method, SolverSettings, Start, StepMonitor};
 use nalgebra::Vector3;
 
 /// Start on the centre line (`PairFrame::centre_line`) with λ₀ balancing the gradients along r̂.
@@ -71,11 +69,7 @@ impl Form {
 /// Iterations allowed to a warm start before the cold iteration takes over.
 const WARM_ITERATIONS: u32 = 8;
 
-pub(crate) fn solve(
-    frame: &PairFrame,
-    settings: &SolverSettings,
-    warm: Option<&WarmStart>,
-) -> Attempt {
+pub(crate) fn solve(frame: &PairFrame, settings: &SolverSettings, warm: Option<&Start>) -> Attempt {
     let mut used = 0;
     if let Some(w) = warm {
         if w.lambda > 0.0 && w.lambda < 1.0 && w.point_rel_j.iter().all(|v| v.is_finite()) {

@@ -5,9 +5,7 @@
 //! tangency point is the common support point X = r + η∇h_i(−n) = η∇h_j(n).
 
 use super::pair::PairFrame;
-use super::{
-    extrapolate, finish, Attempt, Candidate, Method, SolverSettings, StepMonitor, WarmStart,
-};
+use super::{extrapolate, finish, Attempt, Candidate, Method, SolverSettings, Start, StepMonitor};
 use nalgebra::{Matrix2, Vector2, Vector3};
 
 /// An orthonormal basis (e1, e2) of the plane perpendicular to unit vector a.
@@ -57,11 +55,7 @@ fn solve2(a: &Matrix2<f64>, b: &Vector2<f64>, floor: f64) -> Option<Vector2<f64>
     Some(v * (v.dot(b) / l1) + u * (u.dot(b) / l2))
 }
 
-pub(crate) fn solve(
-    frame: &PairFrame,
-    settings: &SolverSettings,
-    warm: Option<&WarmStart>,
-) -> Attempt {
+pub(crate) fn solve(frame: &PairFrame, settings: &SolverSettings, warm: Option<&Start>) -> Attempt {
     let r = frame.r;
     let d = frame.r_norm;
     let rhat = r * (1.0 / d);
@@ -146,6 +140,7 @@ pub(crate) fn solve(
             // the supports again at n1.
             let decrement = hval - hm;
             let lower = (decrement <= 1e-3 * settings.gap_tol * hval).then(|| r.dot(&n) / hval);
+            frame.anchor_implicit(&ji, &jj);
             let cand = Candidate {
                 eta,
                 point: x,

@@ -10,7 +10,7 @@
 
 use crate::contact::broad_phase::{obb_overlap, NeighborList, PairImage};
 use crate::contact::{
-    certainly_apart, contact, contact_spheres, ContactError, SolverSettings, WarmStart,
+    certainly_apart, contact_spheres, contact_update, ContactError, SolverSettings, WarmStart,
 };
 use crate::energy::pair::{central_interaction, interaction, Interaction};
 use crate::geometry::{PeriodicBox, Pose, Shape};
@@ -283,20 +283,15 @@ impl System {
                 // exact skip: a pair that was apart and whose previous normal still proves it
                 // apart (η ≥ 1) needs no solve; pairs in contact go straight to the solver
                 if let Some(ws) = w {
-                    if !sphere
-                        && ws.eta >= 1.0
-                        && certainly_apart(shape, &poses[i], shape, &pj, &ws.normal)
+                    if !sphere && ws.eta >= 1.0 && certainly_apart(shape, &poses[i], shape, &pj, ws)
                     {
                         return Ok(());
                     }
                 }
-                contact(shape, &poses[i], shape, &pj, settings, w.as_ref())
+                contact_update(shape, &poses[i], shape, &pj, settings, w)
             };
             out.solves += 1;
-            let c = c.inspect_err(|_| *w = None)?;
-            if !closed_sphere {
-                *w = Some(c.warm_start(&cj));
-            }
+            let c = c?;
             out.fallbacks += (c.diagnostics.fallbacks > 0) as u64;
             if c.eta < 1.0 {
                 out.contacts.push(PairContact {

@@ -11,5 +11,5 @@ pub mod shape;
 pub use curvature::{gaussian_curvature_at_normal, gaussian_curvature_at_point, scaled_curvature};
 pub use periodic::{BoxError, PeriodicBox};
 pub use pose::{random_orientation, random_unit_vector, Pose, PoseError};
-pub use power::{AnchoredRoot, Power};
+pub use power::{Anchor, AnchoredRoot, Power, Root, SeriesPower};
 pub use shape::{Shape, ShapeError, ShapeSpec, SupportJet, ASPECT_MAX, P_MAX, P_MIN};

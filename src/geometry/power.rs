@@ -82,45 +82,177 @@ impl Power {
     }
 }
 
-/// A root v ↦ v^a (0 < a < 1) that remembers its last exact evaluation (v₀, v₀^a) and serves
-/// values within 2⁻¹⁰ of v₀ from the binomial series v₀^a (1 + x)^a, x = (v − v₀)/v₀, to x⁴:
-/// the truncation, |C(a, 5)| x⁵ < 3e-17 relative, is below rounding, at a few products instead
-/// of a `powf`. A contact solve evaluates the same particle's support function (and the common
-/// gauge) at nearby arguments several times: Newton iterates from a warm start, then the
-/// certificate. Roots that `Power` takes exactly (square roots, quarters) skip the memory.
-#[derive(Clone, Debug)]
-pub struct AnchoredRoot {
+/// A fixed exponent a with the binomial series that serves v^a near an anchor (v₀, v₀^a):
+/// v^a = y₀ (1 + x)^a with x = (v − v₀)/v₀, summed to x⁴, at a few products instead of a `powf`.
+/// Within |x| ≤ `window` the truncation |C(a, 5)| |x|⁵ stays below 0.05 · 2⁻⁵⁰ ≈ 4.4e-17
+/// relative (below rounding): the window is 2⁻¹⁰ unless |C(a, 5)| > 0.05 (exponents above about
+/// 4.3), where it narrows. Exponents that `Power` takes exactly (integers, halves, quarters) skip
+/// the series.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeriesPower {
     power: Power,
-    /// The inverse power (exponent 1/a), when it needs no `powf`: then [`AnchoredRoot::seed`]
-    /// anchors without one.
-    inverse: Option<Power>,
+    /// Binomial coefficients C(a, k), k = 1…4.
     c: [f64; 4],
-    /// (v₀, 1/v₀, v₀^a); v₀ = NaN before the first evaluation.
-    anchor: Cell<(f64, f64, f64)>,
+    window: f64,
 }
 
-impl AnchoredRoot {
-    /// The root `power` (exponent a) and its inverse (exponent 1/a).
-    #[inline]
-    pub fn new(power: Power, inverse: Power) -> AnchoredRoot {
+impl SeriesPower {
+    pub fn new(power: Power) -> SeriesPower {
         let a = power.exponent();
-        let general = matches!(power, Power::General(_));
-        // binomial coefficients C(a, k), k = 1…4 (products only: built per pair frame)
         let c2 = a * (a - 1.0) * 0.5;
         let c3 = c2 * (a - 2.0) * (1.0 / 3.0);
         let c4 = c3 * (a - 3.0) * 0.25;
-        AnchoredRoot {
+        let c5 = (c4 * (a - 4.0) * 0.2).abs();
+        let window = if c5 <= 0.05 {
+            1.0 / 1024.0
+        } else {
+            (0.05 / c5).powf(0.2) / 1024.0
+        };
+        SeriesPower {
             power,
-            inverse: (general && !matches!(inverse, Power::General(_))).then_some(inverse),
             c: [a, c2, c3, c4],
-            anchor: Cell::new((f64::NAN, f64::NAN, f64::NAN)),
+            window,
         }
+    }
+
+    pub fn power(&self) -> Power {
+        self.power
+    }
+
+    /// t^a by `Power::eval` (no anchor).
+    #[inline(always)]
+    pub fn exact(&self, t: f64) -> f64 {
+        self.power.eval(t)
+    }
+
+    /// True when values need `powf` (a general exponent), so that anchoring pays.
+    #[inline]
+    pub fn general(&self) -> bool {
+        matches!(self.power, Power::General(_))
+    }
+
+    /// v^a for v ≥ 0: exactly when `Power` can, else by the series about `anchor` when v lies in
+    /// its window, else by `powf`, re-anchoring at v.
+    #[inline(always)]
+    pub fn eval(&self, anchor: &Cell<Anchor>, v: f64) -> f64 {
+        let Power::General(a) = self.power else {
+            return self.power.eval(v);
+        };
+        let Anchor { v0, inv0, y0 } = anchor.get();
+        let x = (v - v0) * inv0;
+        if x.abs() <= self.window {
+            let [c1, c2, c3, c4] = self.c;
+            return y0 + y0 * (x * (c1 + x * (c2 + x * (c3 + x * c4))));
+        }
+        self.eval_exact(anchor, v, a)
+    }
+
+    /// v^a by `powf`, anchoring there (outside the series' range).
+    #[cold]
+    #[inline(never)]
+    fn eval_exact(&self, anchor: &Cell<Anchor>, v: f64, a: f64) -> f64 {
+        if !(v > 0.0 && v.is_finite()) {
+            return self.power.eval(v);
+        }
+        let y = v.powf(a);
+        anchor.set(Anchor {
+            v0: v,
+            inv0: 1.0 / v,
+            y0: y,
+        });
+        y
+    }
+}
+
+/// The last exact evaluation (v₀, 1/v₀, v₀^a) of a [`SeriesPower`]; [`Anchor::UNSET`] serves
+/// nothing. A contact solve evaluates each particle's functions at nearby arguments several
+/// times (Newton iterates from a warm start, then the certificate), so one anchor serves most.
+/// Held in a `Cell` by whoever evaluates (a contact's warm start keeps its anchors as plain data).
+#[derive(Clone, Copy, Debug)]
+pub struct Anchor {
+    v0: f64,
+    inv0: f64,
+    y0: f64,
+}
+
+impl Default for Anchor {
+    #[inline]
+    fn default() -> Anchor {
+        Anchor::UNSET
+    }
+}
+
+/// Bit for bit, so that unset (NaN) anchors compare equal.
+impl PartialEq for Anchor {
+    fn eq(&self, other: &Anchor) -> bool {
+        [self.v0, self.inv0, self.y0].map(f64::to_bits)
+            == [other.v0, other.inv0, other.y0].map(f64::to_bits)
+    }
+}
+
+impl Anchor {
+    pub const UNSET: Anchor = Anchor {
+        v0: f64::NAN,
+        inv0: f64::NAN,
+        y0: f64::NAN,
+    };
+
+    /// Anchors `cell` at a known pair (v₀, y₀ = v₀^a), accurate to a few ulps (an anchor's error
+    /// passes into the values it serves, relative); ignored unless both are positive and finite.
+    #[inline]
+    pub fn set(cell: &Cell<Anchor>, v0: f64, y0: f64) {
+        if v0 > 0.0 && v0.is_finite() && y0 > 0.0 && y0.is_finite() {
+            cell.set(Anchor {
+                v0,
+                inv0: 1.0 / v0,
+                y0,
+            });
+        }
+    }
+}
+
+/// A root v ↦ v^a (0 < a < 1) and, when the inverse power (exponent 1/a) needs no `powf`, that
+/// inverse: it anchors the root without one ([`AnchoredRoot::seed`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Root {
+    series: SeriesPower,
+    inverse: Option<Power>,
+}
+
+impl Root {
+    /// The root `root` (exponent a) and its inverse (exponent 1/a).
+    pub fn new(root: Power, inverse: Power) -> Root {
+        let series = SeriesPower::new(root);
+        Root {
+            series,
+            inverse: (series.general() && !matches!(inverse, Power::General(_))).then_some(inverse),
+        }
+    }
+
+    /// The root as a [`SeriesPower`].
+    #[inline]
+    pub fn series(&self) -> &SeriesPower {
+        &self.series
+    }
+}
+
+/// A [`Root`] with its anchor (held elsewhere: a contact's warm start keeps it).
+#[derive(Clone, Copy, Debug)]
+pub struct AnchoredRoot<'a> {
+    root: &'a Root,
+    anchor: &'a Cell<Anchor>,
+}
+
+impl<'a> AnchoredRoot<'a> {
+    #[inline]
+    pub fn new(root: &'a Root, anchor: &'a Cell<Anchor>) -> AnchoredRoot<'a> {
+        AnchoredRoot { root, anchor }
     }
 
     /// True when [`AnchoredRoot::seed`] does something (the root needs `powf`, its inverse not).
     #[inline]
     pub fn seedable(&self) -> bool {
-        self.inverse.is_some()
+        self.root.inverse.is_some()
     }
 
     /// Anchors at an estimate y₀ of a coming value: (y₀^{1/a}, y₀) is an exact pair when the
@@ -128,15 +260,17 @@ impl AnchoredRoot {
     /// all (a contact's η, or its support values from the tangency point, predict the
     /// certificate's roots). Otherwise nothing changes.
     ///
-    /// An anchor already serving y₀ (|y₀ − y₀'| ≤ a 2⁻¹¹ y₀', so that v lies within 2⁻¹⁰ of v₀ to
-    /// first order) is kept: a solve's second prediction (the certificate's, from its own
-    /// candidate) then costs a comparison, not an inversion and a division.
+    /// An anchor already serving y₀ (|y₀ − y₀'| ≤ a w/2 · y₀', w the series' window, so that v
+    /// lies within w of v₀ to first order) is kept: a solve's second prediction (the
+    /// certificate's, from its own candidate) then costs a comparison, not an inversion and a
+    /// division.
     #[inline(always)]
     pub fn seed(&self, y0: f64) {
-        if let Some(inverse) = self.inverse {
-            let kept = self.anchor.get().2;
+        if let Some(inverse) = self.root.inverse {
+            let kept = self.anchor.get().y0;
             // false for a NaN anchor (before the first evaluation), which is then replaced
-            let served = (y0 - kept).abs() <= self.c[0] * (1.0 / 2048.0) * kept;
+            let s = &self.root.series;
+            let served = (y0 - kept).abs() <= s.c[0] * (0.5 * s.window) * kept;
             if !served {
                 self.reseed(inverse, y0);
             }
@@ -147,38 +281,14 @@ impl AnchoredRoot {
     #[inline(never)]
     fn reseed(&self, inverse: Power, y0: f64) {
         if y0 > 0.0 && y0.is_finite() {
-            let v0 = inverse.eval(y0);
-            if v0 > 0.0 && v0.is_finite() {
-                self.anchor.set((v0, 1.0 / v0, y0));
-            }
+            Anchor::set(self.anchor, inverse.eval(y0), y0);
         }
     }
 
     /// v^a for v ≥ 0.
     #[inline(always)]
     pub fn eval(&self, v: f64) -> f64 {
-        let Power::General(a) = self.power else {
-            return self.power.eval(v);
-        };
-        let (v0, inv0, y0) = self.anchor.get();
-        let x = (v - v0) * inv0;
-        if x.abs() <= 1.0 / 1024.0 {
-            let [c1, c2, c3, c4] = self.c;
-            return y0 + y0 * (x * (c1 + x * (c2 + x * (c3 + x * c4))));
-        }
-        self.eval_exact(v, a)
-    }
-
-    /// v^a by `powf`, anchoring there (outside the series' range).
-    #[cold]
-    #[inline(never)]
-    fn eval_exact(&self, v: f64, a: f64) -> f64 {
-        if !(v > 0.0 && v.is_finite()) {
-            return self.power.eval(v);
-        }
-        let y = v.powf(a);
-        self.anchor.set((v, 1.0 / v, y));
-        y
+        self.root.series.eval(self.anchor, v)
     }
 }
 
@@ -245,7 +355,9 @@ mod tests {
     #[test]
     fn anchored_root_matches_powf_near_and_far_from_its_anchor() {
         for &a in &[1.0 / 3.0, 2.0 / 3.0, 0.6, 0.85 / 1.7, 0.125] {
-            let root = AnchoredRoot::new(Power::new(a), Power::new(1.0 / a));
+            let anchor = Cell::new(Anchor::UNSET);
+            let spec = Root::new(Power::new(a), Power::new(1.0 / a));
+            let root = AnchoredRoot::new(&spec, &anchor);
             // the first value anchors; then values within 2^-10 (series) and beyond (re-anchor)
             for &v in &[
                 2.5,
@@ -266,6 +378,43 @@ mod tests {
                     "a={a} v={v}: {got} vs {exact}"
                 );
             }
+        }
+    }
+
+    /// Exponents above 1 (a shape's 2p and q) take the same series, in a window narrowed where
+    /// |C(a, 5)| > 0.05 so that the truncation stays below 0.05 · 2⁻⁵⁰.
+    #[test]
+    fn series_powers_above_one_match_powf() {
+        for &a in &[1.7, 1.6, 2.4285714285714284, 2.6666666666666665, 4.9, 5.9] {
+            let sp = SeriesPower::new(Power::new(a));
+            assert!(sp.general(), "{a}");
+            let c5 = (a * (a - 1.0) * (a - 2.0) * (a - 3.0) * (a - 4.0) / 120.0).abs();
+            let w = sp.window;
+            assert!(w <= 1.0 / 1024.0 && c5 * w.powi(5) <= 0.05 * 2f64.powi(-50) * (1.0 + 1e-9));
+            let anchor = Cell::new(Anchor::UNSET);
+            for &v in &[
+                2.5,
+                2.5 * (1.0 + 1e-12),
+                2.5 * (1.0 - 0.9 * w),
+                2.5 * (1.0 + 0.97 * w),
+                2.5 * (1.0 + 2.0 * w),
+                2.5,
+                0.0,
+                1e-300,
+                7.0,
+                0.013,
+            ] {
+                let exact = if v == 0.0 { 0.0 } else { f64::powf(v, a) };
+                let got = sp.eval(&anchor, v);
+                assert!(
+                    (got - exact).abs() <= 4.0 * f64::EPSILON * exact,
+                    "a={a} v={v}: {got} vs {exact}"
+                );
+            }
+        }
+        // roots keep the full window (|C(a, 5)| ≤ 0.031 on (0, 1))
+        for &a in &[0.1, 0.35, 0.5882352941176471, 0.9] {
+            assert_eq!(SeriesPower::new(Power::General(a)).window, 1.0 / 1024.0);
         }
     }
 
@@ -296,30 +445,34 @@ mod tests {
     fn seeded_roots_need_no_powf_and_match_it() {
         // p = 1.5: gauge root 1/3 seeded through t^3; support root 2/3 through t^1.5
         for (a, inv) in [(1.0 / 3.0, 3.0), (2.0 / 3.0, 1.5), (1.0 / 3.0, 3.0)] {
-            let root = AnchoredRoot::new(Power::new(a), Power::new(inv));
+            let anchor = Cell::new(Anchor::UNSET);
+            let spec = Root::new(Power::new(a), Power::new(inv));
+            let root = AnchoredRoot::new(&spec, &anchor);
             assert!(root.seedable());
             let y0 = 0.987654321;
             root.seed(y0);
-            let (v0, _, _) = root.anchor.get();
+            let v0 = root.anchor.get().v0;
             assert!((v0 - f64::powf(y0, inv)).abs() <= 4.0 * f64::EPSILON * v0);
             for &v in &[v0, v0 * (1.0 + 3e-9), v0 * (1.0 - 5e-4)] {
                 let exact = f64::powf(v, a);
                 let got = root.eval(v);
                 assert!((got - exact).abs() <= 4.0 * f64::EPSILON * exact, "{a} {v}");
                 // still anchored at the seed: nothing was recomputed
-                assert_eq!(root.anchor.get().2, y0);
+                assert_eq!(root.anchor.get().y0, y0);
             }
             // a prediction the anchor serves keeps it; one outside its range replaces it
             root.seed(y0 * (1.0 + 0.5 * a / 2048.0));
-            assert_eq!(root.anchor.get().2, y0);
+            assert_eq!(root.anchor.get().y0, y0);
             let far = y0 * (1.0 + 2.0 * a / 2048.0);
             root.seed(far);
-            assert_eq!(root.anchor.get().2, far);
+            assert_eq!(root.anchor.get().y0, far);
         }
         // a general inverse power (p = 1.25's q = 5/3) leaves the root alone
-        let root = AnchoredRoot::new(Power::new(0.6), Power::new(5.0 / 3.0));
+        let anchor = Cell::new(Anchor::UNSET);
+        let spec = Root::new(Power::new(0.6), Power::new(5.0 / 3.0));
+        let root = AnchoredRoot::new(&spec, &anchor);
         assert!(!root.seedable());
         root.seed(1.0);
-        assert!(root.anchor.get().0.is_nan());
+        assert!(root.anchor.get().v0.is_nan());
     }
 }

@@ -6,9 +6,10 @@
 //! function f with its gradient and (diagonal) Hessian, and the support function
 //! h(n) = ‖D n‖_q, q = 2p/(2p − 1), with its gradient (the support point) and Hessian.
 
-use super::power::{AnchoredRoot, Power};
+use super::power::{Anchor, AnchoredRoot, Power, Root, SeriesPower};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 use std::f64::consts::PI;
 
 /// Smallest supported p. The stability sweep (`superjam contact-stability`) converges on every
@@ -45,15 +46,15 @@ pub struct Shape {
     axes: Vector3<f64>,
     inv_axes: Vector3<f64>,
     /// t^{2p}: the implicit function's exponent.
-    pow_f: Power,
+    pow_f: SeriesPower,
     /// t^{2p−2} for p > 1 (the Hessian's exponent; f's derivatives then need no division).
     pow_f2: Option<Power>,
     /// t^q: the support function's exponent, q = 2p/(2p − 1).
-    pow_h: Power,
+    pow_h: SeriesPower,
     /// t^{1/(2p)}, for the gauge.
-    root_f: Power,
+    root_f: Root,
     /// t^{1/q}, for the support function.
-    root_h: Power,
+    root_h: Root,
     /// t^{1/p}, for the squared gauge ψ = f^{1/p} of the contact solvers.
     root_psi: Power,
     /// Cached `bounding_radius()`.
@@ -114,11 +115,14 @@ impl Shape {
             p,
             axes,
             inv_axes: axes.map(|x| 1.0 / x),
-            pow_f: Power::new(2.0 * p),
+            pow_f: SeriesPower::new(Power::new(2.0 * p)),
             pow_f2: (p > 1.0).then(|| Power::new(2.0 * p - 2.0)),
-            pow_h: Power::new(2.0 * p / (2.0 * p - 1.0)),
-            root_f: Power::new(1.0 / (2.0 * p)),
-            root_h: Power::new((2.0 * p - 1.0) / (2.0 * p)),
+            pow_h: SeriesPower::new(Power::new(2.0 * p / (2.0 * p - 1.0))),
+            root_f: Root::new(Power::new(1.0 / (2.0 * p)), Power::new(2.0 * p)),
+            root_h: Root::new(
+                Power::new((2.0 * p - 1.0) / (2.0 * p)),
+                Power::new(2.0 * p / (2.0 * p - 1.0)),
+            ),
             root_psi: Power::new(1.0 / p),
             radius: bounding_radius(p, &axes),
         })
@@ -151,20 +155,20 @@ impl Shape {
         (*self).into()
     }
     /// The exponent 2p of the implicit function.
-    pub fn pow_f(&self) -> Power {
+    pub fn pow_f(&self) -> SeriesPower {
         self.pow_f
     }
     /// The dual exponent q = 2p/(2p − 1) of the support function.
-    pub fn pow_h(&self) -> Power {
+    pub fn pow_h(&self) -> SeriesPower {
         self.pow_h
     }
     /// The gauge root f ↦ f^{1/(2p)}.
-    pub fn root_f(&self) -> Power {
-        self.root_f
+    pub fn root_f(&self) -> &Root {
+        &self.root_f
     }
     /// The support root Σ|a_k n_k|^q ↦ h = (Σ…)^{1/q}.
-    pub fn root_h(&self) -> Power {
-        self.root_h
+    pub fn root_h(&self) -> &Root {
+        &self.root_h
     }
 
     /// True for p = 1 with three equal semi-axes.
@@ -233,7 +237,19 @@ impl Shape {
     #[inline]
     pub fn f(&self, x: &Vector3<f64>) -> f64 {
         (0..3)
-            .map(|k| self.pow_f.eval((x[k] * self.inv_axes[k]).abs()))
+            .map(|k| self.pow_f.exact((x[k] * self.inv_axes[k]).abs()))
+            .sum()
+    }
+
+    /// f(x) with each coordinate's power served by its anchor ([`SeriesPower`]): the same value
+    /// to rounding, without `powf` near the anchors.
+    #[inline]
+    pub fn f_with(&self, x: &Vector3<f64>, anchors: &[Cell<Anchor>; 3]) -> f64 {
+        (0..3)
+            .map(|k| {
+                self.pow_f
+                    .eval(&anchors[k], (x[k] * self.inv_axes[k]).abs())
+            })
             .sum()
     }
 
@@ -266,7 +282,7 @@ impl Shape {
         for k in 0..3 {
             let ia = self.inv_axes[k];
             let t = (x[k] * ia).abs();
-            let tt = self.pow_f.eval(t); // t^{2p}
+            let tt = self.pow_f.exact(t); // t^{2p}
             f += tt;
             if t > 0.0 {
                 let d1 = tp * tt / t; // 2p t^{2p−1}
@@ -289,13 +305,13 @@ impl Shape {
     /// scaled to reach body point x.
     #[inline]
     pub fn gauge(&self, x: &Vector3<f64>) -> f64 {
-        self.root_f.eval(self.f(x))
+        self.root_f.series().exact(self.f(x))
     }
 
     /// The gauge from a value of f: f^{1/(2p)}.
     #[inline]
     pub fn gauge_from_f(&self, f: f64) -> f64 {
-        self.root_f.eval(f)
+        self.root_f.series().exact(f)
     }
 
     /// The squared gauge from a value of f: f^{1/p}.
@@ -307,21 +323,25 @@ impl Shape {
     /// Support function h(n) = max_{x in body} n·x = ‖D n‖_q for a body-frame direction n.
     #[inline]
     pub fn support(&self, n: &Vector3<f64>) -> f64 {
-        self.root_h.eval(self.support_power_sum(n))
+        let sum: f64 = (0..3)
+            .map(|k| self.pow_h.exact((self.axes[k] * n[k]).abs()))
+            .sum();
+        self.root_h.series().exact(sum)
     }
 
-    /// h(n) with its root taken by `root` (built on [`Shape::root_h`]).
+    /// h(n) with its root taken by `root` (built on [`Shape::root_h`]) and each coordinate's
+    /// power |a_k n_k|^q served by its anchor.
     #[inline]
-    pub fn support_with(&self, n: &Vector3<f64>, root: &AnchoredRoot) -> f64 {
-        root.eval(self.support_power_sum(n))
-    }
-
-    /// h(n)^q = Σ |a_k n_k|^q.
-    #[inline]
-    fn support_power_sum(&self, n: &Vector3<f64>) -> f64 {
-        (0..3)
-            .map(|k| self.pow_h.eval((self.axes[k] * n[k]).abs()))
-            .sum()
+    pub fn support_with(
+        &self,
+        n: &Vector3<f64>,
+        root: &AnchoredRoot,
+        anchors: &[Cell<Anchor>; 3],
+    ) -> f64 {
+        let sum: f64 = (0..3)
+            .map(|k| self.pow_h.eval(&anchors[k], (self.axes[k] * n[k]).abs()))
+            .sum();
+        root.eval(sum)
     }
 
     /// h(n), ∇h(n) (the support point, body frame) and ∇²h(n), for a body-frame direction n ≠ 0.
@@ -336,23 +356,51 @@ impl Shape {
     /// With m = D n: ∇_m h = (|m_k|/h)^{q−1} sgn m_k and ∇²_m h = (q−1)/h [diag((|m_k|/h)^{q−2}) − g gᵀ].
     #[inline]
     pub fn support_jet(&self, n: &Vector3<f64>) -> SupportJet {
-        self.support_jet_by(n, |v| self.root_h.eval(v))
+        self.support_jet_by(
+            n,
+            |v| self.root_h.series().exact(v),
+            |_, t| self.pow_h.exact(t),
+        )
     }
 
-    /// [`Shape::support_jet`] with its root taken by `root` (built on [`Shape::root_h`]).
+    /// [`Shape::support_jet`] with its root taken by `root` (built on [`Shape::root_h`]) and each
+    /// coordinate's power |m_k|^q by its anchor in `anchors`.
     #[inline]
-    pub fn support_jet_with(&self, n: &Vector3<f64>, root: &AnchoredRoot) -> SupportJet {
-        self.support_jet_by(n, |v| root.eval(v))
+    pub fn support_jet_with(
+        &self,
+        n: &Vector3<f64>,
+        root: &AnchoredRoot,
+        anchors: &[Cell<Anchor>; 3],
+    ) -> SupportJet {
+        self.support_jet_by(n, |v| root.eval(v), |k, t| self.pow_h.eval(&anchors[k], t))
+    }
+
+    /// Anchors f's powers at the support point of `jet`: its coordinates s_k/a_k = ±(|m_k|/h)^{q−1}
+    /// and their powers (|m_k|/h)^q (as (q − 1)·2p = q) come with the jet, so no `powf` is
+    /// needed. A contact's certificate evaluates f near the support points.
+    #[inline]
+    pub fn anchor_implicit(&self, jet: &SupportJet, anchors: &[Cell<Anchor>; 3]) {
+        if self.pow_f.general() {
+            for ((cell, g), y) in anchors.iter().zip(jet.gm.iter()).zip(jet.fpow.iter()) {
+                Anchor::set(cell, g.abs(), *y);
+            }
+        }
     }
 
     #[inline(always)]
-    fn support_jet_by(&self, n: &Vector3<f64>, root: impl Fn(f64) -> f64) -> SupportJet {
-        let q = self.pow_h.exponent();
+    fn support_jet_by(
+        &self,
+        n: &Vector3<f64>,
+        root: impl Fn(f64) -> f64,
+        pow: impl Fn(usize, f64) -> f64,
+    ) -> SupportJet {
+        let q = self.pow_h.power().exponent();
         let m = self.axes.component_mul(n);
         // With N = Σ|m_k|^q = h^q: (|m_k|/h)^{q−1} = |m_k|^{q−1} h/N, (|m_k|/h)^{q−2} = |m_k|^{q−2} h²/N.
-        let exact = |k: usize| self.pow_h.eval_down2(m[k].abs());
+        let exact = |k: usize| self.pow_h.power().eval_down2(m[k].abs());
         let mut gm = Vector3::zeros();
         let mut dm = Vector3::zeros();
+        let fpow;
         let (h, c) = if let (Some(e0), Some(e1), Some(e2)) = (exact(0), exact(1), exact(2)) {
             // integer or half-integer q ≥ 2: the lower powers by products, and one division
             // for h/N and (q − 1)/h, by 1/(h N)
@@ -364,13 +412,17 @@ impl Shape {
                 gm[k] = e.1.copysign(m[k]) * hn;
                 dm[k] = e.2 * hn * h;
             }
+            // 1/N = h/(h N)
+            fpow = Vector3::new(e0.0, e1.0, e2.0) * (h * inv);
             (h, (q - 1.0) * big_n * inv)
         } else {
             // otherwise |m_k|^q once, and |m_k|^{q−1} = |m_k|^q/|m_k|, |m_k|^{q−2} = |m_k|^q/m_k²
-            let mq = m.map(|v| self.pow_h.eval(v.abs()));
+            let mq = Vector3::from_fn(|k, _| pow(k, m[k].abs()));
             let big_n = mq.sum();
             let h = root(big_n);
-            let hn = h / big_n;
+            let inv_n = 1.0 / big_n;
+            let hn = h * inv_n;
+            fpow = mq * inv_n;
             for k in 0..3 {
                 if m[k] != 0.0 {
                     let inv = 1.0 / m[k];
@@ -395,6 +447,7 @@ impl Shape {
             c,
             dm,
             gm,
+            fpow,
             axes: self.axes,
         }
     }
@@ -417,6 +470,8 @@ pub struct SupportJet {
     c: f64,
     dm: Vector3<f64>,
     gm: Vector3<f64>,
+    /// |s_k/a_k|^{2p} = (|m_k|/h)^q at the support point s (they sum to f(s) = 1).
+    fpow: Vector3<f64>,
     axes: Vector3<f64>,
 }
 
@@ -593,6 +648,55 @@ mod tests {
                 let sp = s.support_point(x);
                 assert!((s.f(&sp) - 1.0).abs() < 1e-12, "p={p}");
                 assert!((sp.dot(x) - s.support(x)).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// The anchored evaluations agree with the plain ones to a few ulps (the series truncation is
+    /// below rounding; an anchor taken from a jet is itself off by a few roundings), and a jet's
+    /// support point anchors f so that f near it needs no `powf`: the anchors stay as the jet
+    /// left them. p = 0.85 and 0.8 have general q and 2p; p = 0.7 has q = 3.5 (exact) but general
+    /// 2p; p = 0.75 is exact throughout.
+    #[test]
+    fn anchored_support_and_implicit_values_match_plain_ones() {
+        for &p in &[0.85, 0.8, 0.7, 0.75] {
+            let s = Shape::new(p, [0.7, 1.0, 2.0]).unwrap();
+            let root_cell = Cell::new(Anchor::UNSET);
+            let root = AnchoredRoot::new(s.root_h(), &root_cell);
+            let (h_cells, f_cells): ([Cell<Anchor>; 3], [Cell<Anchor>; 3]) = Default::default();
+            for n in [
+                Vector3::new(0.3, -0.2, 0.5),
+                Vector3::new(0.3001, -0.2, 0.4999),
+                Vector3::new(-0.7, 0.1, 0.05),
+                Vector3::new(0.0, 1.0, 1e-3),
+            ] {
+                let jet = s.support_jet_with(&n, &root, &h_cells);
+                let plain = s.support_jet(&n);
+                let tol = |x: f64| 8.0 * f64::EPSILON * x.abs();
+                assert!((jet.h - plain.h).abs() <= tol(plain.h), "p={p} h");
+                for k in 0..3 {
+                    assert!((jet.point[k] - plain.point[k]).abs() <= tol(plain.point.norm()));
+                }
+                let h = s.support_with(&n, &root, &h_cells);
+                assert!((h - plain.h).abs() <= tol(plain.h), "p={p} support_with");
+                s.anchor_implicit(&jet, &f_cells);
+                let left = f_cells.each_ref().map(|c| c.get());
+                for scale in [1.0, 1.0 + 1e-7, 1.0 - 3e-5] {
+                    let x = jet.point * scale;
+                    let f = s.f_with(&x, &f_cells);
+                    assert!((f - s.f(&x)).abs() <= tol(s.f(&x)), "p={p} f at {scale}");
+                }
+                assert!(
+                    (s.f_with(&jet.point, &f_cells) - 1.0).abs() < 1e-14,
+                    "p={p}"
+                );
+                if s.pow_f().general() {
+                    assert_eq!(
+                        f_cells.each_ref().map(|c| c.get()),
+                        left,
+                        "p={p} re-anchored"
+                    );
+                }
             }
         }
     }
