@@ -27,7 +27,7 @@ fn spheres_at_n400_match_random_close_packing() {
                     shape: spec,
                     n: 400,
                     seed,
-                    params: Protocol1Params::default(),
+                    params: Protocol1Params::for_shape(&Shape::try_from(spec).unwrap()),
                 },
                 |_| {},
             )

@@ -212,7 +212,7 @@ fn failed_packings_are_listed_not_tabulated() {
     let dir = tempfile::tempdir().unwrap();
     let c = ctx(dir.path(), Scale::Smoke);
     let sphere = [superjam::pipeline::catalogue::Entry::new(1.0, 1.0, 1.0)];
-    let good = survey::requests_with(&c, &sphere, 1, Protocol1Params::default()).unwrap();
+    let good = survey::requests_with(&c, &sphere, 1, Protocol1Params::for_shape).unwrap();
     let mut bad = good.clone();
     bad[0].params.max_steps = 1;
     bad[0].seed += 1;

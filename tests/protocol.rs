@@ -14,7 +14,7 @@ fn req(spec: ShapeSpec, n: usize, seed: u64) -> PackRequest {
         shape: spec,
         n,
         seed,
-        params: Protocol1Params::default(),
+        params: Protocol1Params::for_shape(&Shape::try_from(spec).unwrap()),
     }
 }
 
@@ -64,13 +64,14 @@ fn assert_onset_energy(s: &superjam::io::packing::Summary) {
     );
 }
 
-/// Seed 24 at N = 400 meets a stalled hypostatic state on its way to onset (force-balanced with
-/// N_c < N_c^iso, forces balanced to ~1e-7 by rounding, no state of self-stress; seeds 17 and 14
-/// did before the secant search and then the L-BFGS memory of 30 took other paths; of seeds
-/// 6–25, 11 and 24 do now): the search must reject it and still end isostatic.
+/// Seed 7 at N = 400 meets a stalled hypostatic state on its way to onset (force-balanced with
+/// N_c < N_c^iso, forces balanced to ~1e-7 by rounding, no state of self-stress; seeds 17, 14
+/// and 24 did before the secant search, the L-BFGS memory of 30 and the spheres' 20 took other
+/// paths; of seeds 1–40, 5, 7, 12, 18, 20 and 26 do now): the search must reject it and still
+/// end isostatic.
 #[test]
 fn stalled_hypostatic_sphere_states_are_rejected() {
-    let p = pack(&req(sphere(), 400, 24), |_| {}).unwrap();
+    let p = pack(&req(sphere(), 400, 7), |_| {}).unwrap();
     let s = p.summary.as_ref().unwrap();
     assert!(
         s.extra["rejected_hypostatic"].as_u64().unwrap() > 0,

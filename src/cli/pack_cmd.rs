@@ -6,7 +6,7 @@ use crate::energy::GaussNewtonParams;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
-use crate::protocol::compress::{protocol_lbfgs, Progress, Protocol1Params, PROTOCOL_LBFGS_MEMORY};
+use crate::protocol::compress::{protocol_lbfgs, protocol_lbfgs_memory, Progress, Protocol1Params};
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
@@ -101,9 +101,10 @@ pub struct PackArgs {
     /// Main minimiser (the other one confirms).
     #[arg(long, value_enum, default_value_t = MinimizerArg::Lbfgs)]
     minimizer: MinimizerArg,
-    /// L-BFGS memory: the number of (step, gradient change) pairs kept.
-    #[arg(long, default_value_t = PROTOCOL_LBFGS_MEMORY)]
-    lbfgs_memory: usize,
+    /// L-BFGS memory: the number of (step, gradient change) pairs kept. Default 30, for spheres
+    /// 20 (`protocol_lbfgs_memory`).
+    #[arg(long)]
+    lbfgs_memory: Option<usize>,
     /// Shift μ of the Gauss–Newton preconditioner of L-BFGS, relative to the mean diagonal of
     /// its contact stiffnesses; 0 turns the preconditioner off (plain γI). Spheres are never
     /// preconditioned (with their closed-form evaluations it breaks even).
@@ -251,6 +252,9 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
     if args.out.is_none() && !args.json && args.log.is_none() {
         bail!("nothing to do: give --out FILE, --json and/or --log FILE");
     }
+    let memory = args
+        .lbfgs_memory
+        .unwrap_or_else(|| protocol_lbfgs_memory(&shape));
     let params = Protocol1Params {
         delta_phi: args.delta_phi,
         fast_delta_phi: args.fast_delta_phi,
@@ -263,12 +267,12 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             SearchArg::Bisection => SearchMethod::Bisection,
         },
         minimizer: match args.minimizer {
-            MinimizerArg::Lbfgs => Method::Lbfgs(protocol_lbfgs(args.lbfgs_memory)),
+            MinimizerArg::Lbfgs => Method::Lbfgs(protocol_lbfgs(memory)),
             MinimizerArg::Fire => Method::Fire(FireParams::default()),
         },
         confirm: match args.minimizer {
             MinimizerArg::Lbfgs => Method::Fire(FireParams::default()),
-            MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(args.lbfgs_memory)),
+            MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(memory)),
         },
         preconditioner: (args.precondition_shift > 0.0).then_some(GaussNewtonParams {
             shift: args.precondition_shift,

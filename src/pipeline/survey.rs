@@ -5,6 +5,7 @@
 use super::batch::{self, Slot};
 use super::catalogue::{Entry, Family};
 use super::stage::{Computed, Context};
+use crate::geometry::Shape;
 use crate::io::Packing;
 use crate::protocol::compress::Protocol1Params;
 use crate::protocol::run::PackRequest;
@@ -60,19 +61,20 @@ impl Row {
 
 /// The requests of a survey: every entry × the scale's seeds, in that order.
 pub fn requests(ctx: &Context, entries: &[Entry]) -> Result<Vec<PackRequest>> {
-    requests_with(ctx, entries, ctx.scale.seeds(), Protocol1Params::default())
+    requests_with(ctx, entries, ctx.scale.seeds(), Protocol1Params::for_shape)
 }
 
-/// Every entry × seeds `SEED`, …, `SEED + seeds − 1` at the scale's N, with `params`.
+/// Every entry × seeds `SEED`, …, `SEED + seeds − 1` at the scale's N, with `params(shape)`.
 pub fn requests_with(
     ctx: &Context,
     entries: &[Entry],
     seeds: u64,
-    params: Protocol1Params,
+    params: impl Fn(&Shape) -> Protocol1Params,
 ) -> Result<Vec<PackRequest>> {
     let mut out = Vec::new();
     for e in entries {
         let shape = e.shape()?;
+        let params = params(&shape);
         for k in 0..seeds {
             out.push(PackRequest {
                 shape: shape.spec(),

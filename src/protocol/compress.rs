@@ -58,6 +58,7 @@ use super::objective::EnergyObjective;
 use super::search::{s_target, Bracket, SearchMethod};
 use crate::contact::ContactError;
 use crate::energy::{force_balance, network, GaussNewtonParams, Network, System};
+use crate::geometry::Shape;
 use crate::minimize::{FireParams, LbfgsParams, Method, Minimizer, Norm, StopCriteria, StopReason};
 use serde::{Deserialize, Serialize};
 
@@ -87,7 +88,8 @@ pub struct Protocol1Params {
     pub force_balance_tol: f64,
     /// Packing fraction of the initial dilute state. Default 0.1.
     pub phi_init: f64,
-    /// Main minimiser. Default L-BFGS (paper) with the memory of [`PROTOCOL_LBFGS_MEMORY`].
+    /// Main minimiser. Default L-BFGS (paper) with the memory of [`PROTOCOL_LBFGS_MEMORY`]
+    /// ([`Protocol1Params::for_shape`]: [`SPHERE_LBFGS_MEMORY`] for spheres).
     pub minimizer: Method,
     /// Second minimiser: takes over when the main one stalls, and confirms the final minimum.
     /// Default FIRE.
@@ -105,6 +107,24 @@ pub struct Protocol1Params {
     /// Relative energy drop under the confirming minimiser above which the minimum is not
     /// confirmed. Default 1e-3.
     pub confirm_tol: f64,
+}
+
+impl Protocol1Params {
+    /// The defaults for `shape`: as [`Protocol1Params::default`], with the L-BFGS memory of
+    /// [`protocol_lbfgs_memory`] in both minimiser slots.
+    pub fn for_shape(shape: &Shape) -> Protocol1Params {
+        let memory = protocol_lbfgs_memory(shape);
+        let d = Protocol1Params::default();
+        let with_memory = |m: Method| match m {
+            Method::Lbfgs(l) => Method::Lbfgs(LbfgsParams { memory, ..l }),
+            other => other,
+        };
+        Protocol1Params {
+            minimizer: with_memory(d.minimizer),
+            confirm: with_memory(d.confirm),
+            ..d
+        }
+    }
 }
 
 impl Default for Protocol1Params {
@@ -134,6 +154,24 @@ impl Default for Protocol1Params {
 /// took 51k–100k energy evaluations (mean 67k) against 71k–131k (mean 102k) with 10, at the
 /// same φ_J scatter; 50 gave no further gain on seeds 2–3 at more work per iteration.
 pub const PROTOCOL_LBFGS_MEMORY: usize = 30;
+
+/// L-BFGS pairs for spheres: 20. Their closed-form evaluation (~25 µs at N = 400) is cheap next
+/// to the two-loop recursion (4m passes over the 3N coordinates), and they are not
+/// preconditioned: N = 400, seeds 1–10, two processes at once, memory 20 took a median 1.8 s
+/// (mean 1.9 s, 35k evaluations, 55 µs each) against 2.4 s (2.7 s, 42k, 64 µs) with 30, 2.4 s
+/// with 12 and 2.0 s with 8, every packing isostatic and φ_J the same within its scatter
+/// (0.6336 ± 0.0028 against 0.6331 ± 0.0020).
+pub const SPHERE_LBFGS_MEMORY: usize = 20;
+
+/// The protocol's L-BFGS memory for `shape`: [`SPHERE_LBFGS_MEMORY`] for spheres,
+/// [`PROTOCOL_LBFGS_MEMORY`] otherwise.
+pub fn protocol_lbfgs_memory(shape: &Shape) -> usize {
+    if shape.is_sphere() {
+        SPHERE_LBFGS_MEMORY
+    } else {
+        PROTOCOL_LBFGS_MEMORY
+    }
+}
 
 /// The protocol's L-BFGS settings with `memory` pairs.
 pub fn protocol_lbfgs(memory: usize) -> LbfgsParams {
@@ -418,7 +456,9 @@ pub fn jam(
         }
         progress(&Progress {
             step: k,
-            phi,
+            // the packing's own φ (from its box), as its summary reports it: the target φ the
+            // box was scaled to can differ from it in the last bit
+            phi: system.phi(),
             u_per_particle: r.u_per_particle,
             delta_phi: bracket.as_ref().map_or(step, Bracket::width),
             jammed: r.jammed,

@@ -6,6 +6,7 @@
 //! index is normalised by the d_f N′ − 3 non-trivial modes; the three translations are left out.
 
 use crate::analysis::report::{analyze, AnalyzeOptions};
+use crate::geometry::Shape;
 use crate::io_util::read_csv;
 use crate::pipeline::catalogue::Entry;
 use crate::pipeline::scale::Scale;
@@ -48,9 +49,9 @@ pub fn shapes(scale: Scale) -> Vec<Entry> {
         .collect()
 }
 
-/// Protocol 1 stopped at the paper's packing (no onset refinement).
-pub fn params() -> Protocol1Params {
-    let p = Protocol1Params::default();
+/// Protocol 1 for `shape` stopped at the paper's packing (no onset refinement).
+pub fn params(shape: &Shape) -> Protocol1Params {
+    let p = Protocol1Params::for_shape(shape);
     Protocol1Params {
         onset_u_tol: p.u_tol,
         ..p
@@ -85,7 +86,7 @@ pub struct ModeRow {
 
 fn compute(ctx: &Context) -> Result<Computed> {
     let entries = shapes(ctx.scale);
-    let reqs = survey::requests_with(ctx, &entries, 1, params())?;
+    let reqs = survey::requests_with(ctx, &entries, 1, params)?;
     survey::measure_table(ctx, "fig9", &reqs, |packings| {
         let opts = AnalyzeOptions {
             modes: true,
