@@ -24,6 +24,8 @@ fn bench(c: &mut Criterion) {
         ("sphere", Shape::sphere(1.0).unwrap()),
         ("ellipsoid", Shape::new(1.0, [0.8, 1.0, 1.25]).unwrap()),
         ("superball_p1.5", Shape::new(1.5, [1.0; 3]).unwrap()),
+        // general exponents (q = 2.43, 2p = 1.7): the support form with anchored powers
+        ("p0.85_0.7_1_2", Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap()),
     ] {
         for n in [100usize, 400, 1600, 3200] {
             let mut s = dense(&shape, n);

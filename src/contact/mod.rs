@@ -297,10 +297,10 @@ pub fn contact_update(
     warm: &mut Option<WarmStart>,
 ) -> Result<Contact, ContactError> {
     let start = warm.as_ref().map(WarmStart::start);
-    let mut cold = PairAnchors::default();
+    let mut cold = None;
     let anchors = match warm.as_mut() {
         Some(w) => &mut w.anchors,
-        None => &mut cold,
+        None => cold.insert(PairAnchors::default()),
     };
     let result = dispatch(
         shape_i,
@@ -314,7 +314,7 @@ pub fn contact_update(
         (Ok(c), Some(w)) => w.update(c, &pose_j.center),
         (Ok(c), None) => {
             *warm = Some(WarmStart {
-                anchors: cold,
+                anchors: cold.unwrap_or_default(),
                 ..c.warm_start(&pose_j.center)
             })
         }
@@ -366,14 +366,15 @@ pub fn certainly_apart(
     pose_j: &Pose,
     warm: &mut WarmStart,
 ) -> bool {
-    let normal = warm.normal;
-    let frame = PairFrame::new(shape_i, pose_i, shape_j, pose_j, &mut warm.anchors);
-    let n = frame.frame(&normal);
-    let rn = frame.r.dot(&n);
+    let r = pose_i.center - pose_j.center;
+    let rn = r.dot(&warm.normal);
     if rn.is_nan() || rn <= 0.0 {
         return false;
     }
-    let (hi, hj) = frame.supports(&(n * (1.0 / rn)));
+    let n = warm.normal * (1.0 / rn);
+    let (hi, hj) =
+        warm.anchors
+            .supports(shape_i, &pose_i.to_body(&-n), shape_j, &pose_j.to_body(&n));
     hi + hj <= 1.0
 }
 

@@ -51,6 +51,27 @@ pub struct PairAnchors {
     root_g: Anchor,
 }
 
+impl PairAnchors {
+    /// The support functions h_i(n_i) and h_j(n_j) at body directions of i and j, with the
+    /// pair's support anchors (as [`PairFrame::supports`] takes them, without a frame).
+    pub fn supports(
+        &mut self,
+        shape_i: &Shape,
+        n_i: &Vector3<f64>,
+        shape_j: &Shape,
+        n_j: &Vector3<f64>,
+    ) -> (f64, f64) {
+        let h = |shape: &Shape, n, root: &mut Anchor, pow: &mut [Anchor; 3]| {
+            let root = AnchoredRoot::new(shape.root_h(), Cell::from_mut(root));
+            shape.support_with(n, &root, Cell::from_mut(pow).as_array_of_cells())
+        };
+        (
+            h(shape_i, n_i, &mut self.root_hi, &mut self.pow_hi),
+            h(shape_j, n_j, &mut self.root_hj, &mut self.pow_hj),
+        )
+    }
+}
+
 /// A squared gauge ψ = f^{1/p} (degree-2 homogeneous, so Newton behaves as on a quadratic form;
 /// ψ is the Perram–Wertheim shape function for p = 1), or f itself, with its frame derivatives.
 #[derive(Clone, Copy, Debug)]
