@@ -277,12 +277,34 @@ pub fn contact(
     settings: &SolverSettings,
     warm: Option<&WarmStart>,
 ) -> Result<Contact, ContactError> {
+    if let Some(c) = closed_sphere(shape_i, pose_i, shape_j, pose_j, settings) {
+        return c;
+    }
     let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
     let from = From {
         start: warm.map(WarmStart::start),
         anchors: &mut anchors,
     };
     dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
+}
+
+/// The closed form, when the settings allow it and both particles are spheres.
+#[inline]
+fn closed_sphere(
+    shape_i: &Shape,
+    pose_i: &Pose,
+    shape_j: &Shape,
+    pose_j: &Pose,
+    settings: &SolverSettings,
+) -> Option<Result<Contact, ContactError>> {
+    (settings.special_cases && shape_i.is_sphere() && shape_j.is_sphere()).then(|| {
+        contact_spheres(
+            shape_i.axes().x,
+            &pose_i.center,
+            shape_j.axes().x,
+            &pose_j.center,
+        )
+    })
 }
 
 /// [`contact`] for a pair solved again and again (a packing's energy evaluations): starts from
@@ -296,6 +318,10 @@ pub fn contact_update(
     settings: &SolverSettings,
     warm: &mut Option<WarmStart>,
 ) -> Result<Contact, ContactError> {
+    if let Some(c) = closed_sphere(shape_i, pose_i, shape_j, pose_j, settings) {
+        *warm = c.as_ref().ok().map(|c| c.warm_start(&pose_j.center));
+        return c;
+    }
     let start = warm.as_ref().map(WarmStart::start);
     let mut cold = None;
     let anchors = match warm.as_mut() {
@@ -323,7 +349,7 @@ pub fn contact_update(
     result
 }
 
-/// The dispatch of [`contact`], from `start` with `anchors`.
+/// The dispatch of [`contact`] beyond the closed sphere form, from `from`.
 fn dispatch(
     shape_i: &Shape,
     pose_i: &Pose,
@@ -333,14 +359,6 @@ fn dispatch(
     from: From,
 ) -> Result<Contact, ContactError> {
     let p = shape_i.p();
-    if settings.special_cases && shape_i.is_sphere() && shape_j.is_sphere() {
-        return contact_spheres(
-            shape_i.axes().x,
-            &pose_i.center,
-            shape_j.axes().x,
-            &pose_j.center,
-        );
-    }
     let order: &[Method] = if settings.special_cases && p == 1.0 {
         // p = 1, cold or warm: Perram–Wertheim's 1-D Newton in λ, C(λ) solved by its adjugate,
         // is the cheapest (contact_speed_accuracy: warm 185 ns against the primal's 208 ns; a
