@@ -29,8 +29,10 @@ pub struct PairFrame<'a> {
     root_hi: AnchoredRoot<'a>,
     root_hj: AnchoredRoot<'a>,
     root_g: AnchoredRoot<'a>,
-    /// Per-coordinate anchors of each particle's support powers |a_k n_k|^q and implicit
-    /// powers |x_k/a_k|^{2p} (i, j): they serve a solve's later iterates and its certificate.
+    /// Per-coordinate anchors of each particle's support powers |a_k n_k|^q (i, j; with the
+    /// roots', the pair's [`PairAnchors`], kept in its warm start) and implicit powers
+    /// |x_k/a_k|^{2p} (this solve's own, anchored at its support points): they serve a solve's
+    /// later iterates and its certificate.
     pow_hi: &'a [Cell<Anchor>; 3],
     pow_hj: &'a [Cell<Anchor>; 3],
     pow_fi: [Cell<Anchor>; 3],
