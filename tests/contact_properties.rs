@@ -797,24 +797,29 @@ fn warm_start_agrees_and_is_no_slower() {
                 ..pair
             };
             let cold = moved.solve(&set);
+            // a warm solution against the cold one, within both certificates
+            let against_cold =
+                |tag: &str, c: &Contact, w: &mut Worst, failures: &mut Vec<String>| {
+                    let slack = certified(&cold, &moved) + certified(c, &moved);
+                    agree(
+                        tag,
+                        c,
+                        cold.eta,
+                        slack,
+                        cold.point,
+                        cold.normal,
+                        ell,
+                        XN_TOL,
+                        XN_TOL,
+                        w,
+                        failures,
+                    );
+                };
             let warm = solve(&moved.si, &moved.pi, &moved.sj, &moved.pj, &set, Some(&ws)).unwrap();
-            let slack = certified(&cold, &moved) + certified(&warm, &moved);
             let tag = format!("p={p} case {case} warm");
-            agree(
-                &tag,
-                &warm,
-                cold.eta,
-                slack,
-                cold.point,
-                cold.normal,
-                ell,
-                XN_TOL,
-                XN_TOL,
-                &mut w,
-                &mut failures,
-            );
-            // Iteration counts compare within one method: for p = 1 the dispatcher solves cold
-            // pairs by Perram–Wertheim and warm ones by the primal Newton step.
+            against_cold(&tag, &warm, &mut w, &mut failures);
+            // Iteration counts compare within one method (a fallback may have solved one of
+            // them by another).
             let cold_same = superjam::contact::contact_with(
                 warm.diagnostics.method,
                 &moved.si,
@@ -840,21 +845,8 @@ fn warm_start_agrees_and_is_no_slower() {
             if let Some(st) = &stale {
                 let sw = solve(&moved.si, &moved.pi, &moved.sj, &moved.pj, &set, Some(st))
                     .unwrap_or_else(|e| panic!("p={p} case {case}: stale warm start: {e}"));
-                let slack = certified(&cold, &moved) + certified(&sw, &moved);
-                let mut ignore = Worst::default();
-                agree(
-                    &format!("p={p} case {case} stale"),
-                    &sw,
-                    cold.eta,
-                    slack,
-                    cold.point,
-                    cold.normal,
-                    ell,
-                    XN_TOL,
-                    XN_TOL,
-                    &mut ignore,
-                    &mut failures,
-                );
+                let tag = format!("p={p} case {case} stale");
+                against_cold(&tag, &sw, &mut Worst::default(), &mut failures);
             }
             stale = Some(ws);
             // The packings' path: `contact_update` keeps the anchors of the powers and roots in
@@ -869,21 +861,8 @@ fn warm_start_agrees_and_is_no_slower() {
                 }
                 let c = contact_update(&moved.si, &moved.pi, &moved.sj, &moved.pj, &set, &mut s)
                     .unwrap_or_else(|e| panic!("p={p} case {case}: {what}: {e}"));
-                let slack = certified(&cold, &moved) + certified(&c, &moved);
-                let mut ignore = Worst::default();
-                agree(
-                    &format!("p={p} case {case} {what}"),
-                    &c,
-                    cold.eta,
-                    slack,
-                    cold.point,
-                    cold.normal,
-                    ell,
-                    XN_TOL,
-                    XN_TOL,
-                    &mut ignore,
-                    &mut failures,
-                );
+                let tag = format!("p={p} case {case} {what}");
+                against_cold(&tag, &c, &mut Worst::default(), &mut failures);
                 let left = s.expect("a solved pair keeps its warm start");
                 assert_eq!(left.eta, c.eta, "{what}");
                 assert_eq!(left.normal, c.normal, "{what}");

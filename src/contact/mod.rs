@@ -145,9 +145,21 @@ impl WarmStart {
 
 /// What a solve starts from: the last solution of the pair, if any, and the anchors it takes
 /// and leaves.
-struct From<'a> {
+struct Warm<'a> {
     start: Option<Start>,
     anchors: &'a mut PairAnchors,
+}
+
+impl Warm<'_> {
+    /// Runs `solve` from `warm` with a copy of its anchors: the caller's warm start stays as it
+    /// is (the public one-off solves, [`contact`] and [`contact_with`]).
+    fn copied<T>(warm: Option<&WarmStart>, solve: impl FnOnce(Warm) -> T) -> T {
+        let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
+        solve(Warm {
+            start: warm.map(WarmStart::start),
+            anchors: &mut anchors,
+        })
+    }
 }
 
 /// The solution part of a warm start, at the scale a method works at.
@@ -280,12 +292,9 @@ pub fn contact(
     if let Some(c) = closed_sphere(shape_i, pose_i, shape_j, pose_j, settings) {
         return c;
     }
-    let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
-    let from = From {
-        start: warm.map(WarmStart::start),
-        anchors: &mut anchors,
-    };
-    dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
+    Warm::copied(warm, |from| {
+        dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
+    })
 }
 
 /// The closed form, when the settings allow it and both particles are spheres.
@@ -334,7 +343,7 @@ pub fn contact_update(
         shape_j,
         pose_j,
         settings,
-        From { start, anchors },
+        Warm { start, anchors },
     );
     match (&result, warm.as_mut()) {
         (Ok(c), Some(w)) => w.update(c, &pose_j.center),
@@ -356,7 +365,7 @@ fn dispatch(
     shape_j: &Shape,
     pose_j: &Pose,
     settings: &SolverSettings,
-    from: From,
+    from: Warm,
 ) -> Result<Contact, ContactError> {
     let p = shape_i.p();
     let order: &[Method] = if settings.special_cases && p == 1.0 {
@@ -415,12 +424,9 @@ pub fn contact_with(
     if !applicable {
         return Err(ContactError::NotApplicable(method));
     }
-    let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
-    let from = From {
-        start: warm.map(WarmStart::start),
-        anchors: &mut anchors,
-    };
-    solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
+    Warm::copied(warm, |from| {
+        solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
+    })
 }
 
 fn solve_in_order(
@@ -430,7 +436,7 @@ fn solve_in_order(
     shape_j: &Shape,
     pose_j: &Pose,
     settings: &SolverSettings,
-    from: From,
+    from: Warm,
 ) -> Result<Contact, ContactError> {
     if shape_i.p() != shape_j.p() {
         return Err(ContactError::MixedP {
@@ -440,7 +446,7 @@ fn solve_in_order(
     }
     // The warm start's anchors serve this solve's first evaluations (the pair has moved a
     // little) and keep its last ones for the next.
-    let From {
+    let Warm {
         start: warm,
         anchors,
     } = from;
@@ -545,18 +551,21 @@ pub(crate) fn finish(
         lower,
     } = cand;
     let normal = nu * (1.0 / nu.norm());
-    let (upper, lower) = match lower {
+    // The two bounds take disjoint anchors (implicit powers and the gauge root; support powers
+    // and roots), so their order does not matter.
+    let lower = match lower {
         Some(lower) => {
             frame.anchor_gauge(eta);
-            (frame.upper_bound(&point), lower)
+            lower
         }
         None => {
             // The lower bound is scale-free in the direction: it is taken at ν as the method
             // gives it, where the support form's roots are already anchored.
             frame.anchor_roots(eta, &point, &nu);
-            (frame.upper_bound(&point), frame.lower_bound(&nu))
+            frame.lower_bound(&nu)
         }
     };
+    let upper = frame.upper_bound(&point);
     let gap = (upper - lower) / eta;
     let slack = 32.0 * f64::EPSILON * eta;
     let tolerance = frame.gap_tolerance(settings.gap_tol);

@@ -169,15 +169,6 @@ impl<'a> PairFrame<'a> {
         self.rot_i.tr_mul(&(x - self.r))
     }
 
-    /// Gauges g_i(x), g_j(x): the scale factors at which each particle reaches x.
-    #[inline]
-    pub fn gauges(&self, x: &Vector3<f64>) -> (f64, f64) {
-        (
-            self.gauge_from_f(self.f_i_value(x)),
-            self.gauge_from_f(self.f_j_value(x)),
-        )
-    }
-
     /// Support functions h_i(−n) and h_j(n) for a frame direction n.
     #[inline]
     pub fn supports(&self, n: &Vector3<f64>) -> (f64, f64) {

@@ -236,20 +236,21 @@ impl Shape {
     /// Implicit function f(x) in the body frame.
     #[inline]
     pub fn f(&self, x: &Vector3<f64>) -> f64 {
-        (0..3)
-            .map(|k| self.pow_f.exact((x[k] * self.inv_axes[k]).abs()))
-            .sum()
+        self.f_by(x, |_, t| self.pow_f.exact(t))
     }
 
     /// f(x) with each coordinate's power served by its anchor ([`SeriesPower`]): the same value
     /// to rounding, without `powf` near the anchors.
     #[inline]
     pub fn f_with(&self, x: &Vector3<f64>, anchors: &[Cell<Anchor>; 3]) -> f64 {
+        self.f_by(x, |k, t| self.pow_f.eval(&anchors[k], t))
+    }
+
+    /// Σ_k pow(k, |x_k/a_k|).
+    #[inline(always)]
+    fn f_by(&self, x: &Vector3<f64>, pow: impl Fn(usize, f64) -> f64) -> f64 {
         (0..3)
-            .map(|k| {
-                self.pow_f
-                    .eval(&anchors[k], (x[k] * self.inv_axes[k]).abs())
-            })
+            .map(|k| pow(k, (x[k] * self.inv_axes[k]).abs()))
             .sum()
     }
 
@@ -323,10 +324,11 @@ impl Shape {
     /// Support function h(n) = max_{x in body} n·x = ‖D n‖_q for a body-frame direction n.
     #[inline]
     pub fn support(&self, n: &Vector3<f64>) -> f64 {
-        let sum: f64 = (0..3)
-            .map(|k| self.pow_h.exact((self.axes[k] * n[k]).abs()))
-            .sum();
-        self.root_h.series().exact(sum)
+        self.support_by(
+            n,
+            |v| self.root_h.series().exact(v),
+            |_, t| self.pow_h.exact(t),
+        )
     }
 
     /// h(n) with its root taken by `root` (built on [`Shape::root_h`]) and each coordinate's
@@ -338,10 +340,18 @@ impl Shape {
         root: &AnchoredRoot,
         anchors: &[Cell<Anchor>; 3],
     ) -> f64 {
-        let sum: f64 = (0..3)
-            .map(|k| self.pow_h.eval(&anchors[k], (self.axes[k] * n[k]).abs()))
-            .sum();
-        root.eval(sum)
+        self.support_by(n, |v| root.eval(v), |k, t| self.pow_h.eval(&anchors[k], t))
+    }
+
+    /// root(Σ_k pow(k, |a_k n_k|)).
+    #[inline(always)]
+    fn support_by(
+        &self,
+        n: &Vector3<f64>,
+        root: impl Fn(f64) -> f64,
+        pow: impl Fn(usize, f64) -> f64,
+    ) -> f64 {
+        root((0..3).map(|k| pow(k, (self.axes[k] * n[k]).abs())).sum())
     }
 
     /// h(n), ∇h(n) (the support point, body frame) and ∇²h(n), for a body-frame direction n ≠ 0.
