@@ -123,6 +123,15 @@ pub struct WarmStart {
 }
 
 impl WarmStart {
+    /// The solution part and a copy of the anchors of `warm`, for a one-off solve that leaves
+    /// the caller's warm start as it is ([`contact`], [`contact_with`]).
+    fn copied(warm: Option<&WarmStart>) -> (Option<Start>, PairAnchors) {
+        (
+            warm.map(WarmStart::start),
+            warm.map_or_else(PairAnchors::default, |w| w.anchors),
+        )
+    }
+
     /// The solution part.
     pub(crate) fn start(&self) -> Start {
         Start {
@@ -148,18 +157,6 @@ impl WarmStart {
 struct Warm<'a> {
     start: Option<Start>,
     anchors: &'a mut PairAnchors,
-}
-
-impl Warm<'_> {
-    /// Runs `solve` from `warm` with a copy of its anchors: the caller's warm start stays as it
-    /// is (the public one-off solves, [`contact`] and [`contact_with`]).
-    fn copied<T>(warm: Option<&WarmStart>, solve: impl FnOnce(Warm) -> T) -> T {
-        let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
-        solve(Warm {
-            start: warm.map(WarmStart::start),
-            anchors: &mut anchors,
-        })
-    }
 }
 
 /// The solution part of a warm start, at the scale a method works at.
@@ -292,9 +289,12 @@ pub fn contact(
     if let Some(c) = closed_sphere(shape_i, pose_i, shape_j, pose_j, settings) {
         return c;
     }
-    Warm::copied(warm, |from| {
-        dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
-    })
+    let (start, mut anchors) = WarmStart::copied(warm);
+    let from = Warm {
+        start,
+        anchors: &mut anchors,
+    };
+    dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
 }
 
 /// The closed form, when the settings allow it and both particles are spheres.
@@ -424,9 +424,12 @@ pub fn contact_with(
     if !applicable {
         return Err(ContactError::NotApplicable(method));
     }
-    Warm::copied(warm, |from| {
-        solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
-    })
+    let (start, mut anchors) = WarmStart::copied(warm);
+    let from = Warm {
+        start,
+        anchors: &mut anchors,
+    };
+    solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
 }
 
 fn solve_in_order(
@@ -551,21 +554,14 @@ pub(crate) fn finish(
         lower,
     } = cand;
     let normal = nu * (1.0 / nu.norm());
-    // The two bounds take disjoint anchors (implicit powers and the gauge root; support powers
-    // and roots), so their order does not matter.
-    let lower = match lower {
-        Some(lower) => {
-            frame.anchor_gauge(eta);
-            lower
-        }
-        None => {
-            // The lower bound is scale-free in the direction: it is taken at ν as the method
-            // gives it, where the support form's roots are already anchored.
-            frame.anchor_roots(eta, &point, &nu);
-            frame.lower_bound(&nu)
-        }
-    };
+    match lower {
+        Some(_) => frame.anchor_gauge(eta),
+        // The lower bound is scale-free in the direction: it is taken at ν as the method gives
+        // it, where the support form's roots are already anchored.
+        None => frame.anchor_roots(eta, &point, &nu),
+    }
     let upper = frame.upper_bound(&point);
+    let lower = lower.unwrap_or_else(|| frame.lower_bound(&nu));
     let gap = (upper - lower) / eta;
     let slack = 32.0 * f64::EPSILON * eta;
     let tolerance = frame.gap_tolerance(settings.gap_tol);
