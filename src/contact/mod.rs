@@ -123,15 +123,6 @@ pub struct WarmStart {
 }
 
 impl WarmStart {
-    /// The solution part and a copy of the anchors of `warm`, for a one-off solve that leaves
-    /// the caller's warm start as it is ([`contact`], [`contact_with`]).
-    fn copied(warm: Option<&WarmStart>) -> (Option<Start>, PairAnchors) {
-        (
-            warm.map(WarmStart::start),
-            warm.map_or_else(PairAnchors::default, |w| w.anchors),
-        )
-    }
-
     /// The solution part.
     pub(crate) fn start(&self) -> Start {
         Start {
@@ -289,9 +280,11 @@ pub fn contact(
     if let Some(c) = closed_sphere(shape_i, pose_i, shape_j, pose_j, settings) {
         return c;
     }
-    let (start, mut anchors) = WarmStart::copied(warm);
+    // A copy of the warm start's anchors, made in place (here and in `contact_with`): a helper
+    // returning the copy, or taking a closure, cost the ellipsoid solve bench 257 -> 280 ns.
+    let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
     let from = Warm {
-        start,
+        start: warm.map(WarmStart::start),
         anchors: &mut anchors,
     };
     dispatch(shape_i, pose_i, shape_j, pose_j, settings, from)
@@ -424,9 +417,9 @@ pub fn contact_with(
     if !applicable {
         return Err(ContactError::NotApplicable(method));
     }
-    let (start, mut anchors) = WarmStart::copied(warm);
+    let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
     let from = Warm {
-        start,
+        start: warm.map(WarmStart::start),
         anchors: &mut anchors,
     };
     solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
