@@ -33,8 +33,7 @@ impl PairImage {
 }
 
 /// Whether two oriented boxes overlap: half-extents `ha`, `hb`, rotations (body → lab) `ra`, `rb`,
-/// centre of b minus centre of a `t`. The 15-axis separating-axis test (Gottschalk et al. 1996),
-/// with a small absolute tolerance against parallel edges.
+/// centre of b minus centre of a `t` ([`obb_separation`] finds no separating axis).
 pub fn obb_overlap(
     ha: &Vector3<f64>,
     ra: &Matrix3<f64>,
@@ -42,24 +41,42 @@ pub fn obb_overlap(
     rb: &Matrix3<f64>,
     t: &Vector3<f64>,
 ) -> bool {
+    obb_separation(ha, ra, hb, rb, t).is_none()
+}
+
+/// The 15-axis separating-axis test of two oriented boxes (Gottschalk et al. 1996), with a small
+/// absolute tolerance against parallel edges: `None` if they overlap, otherwise a lower bound on
+/// their distance, the gap along the first separating axis found (for the edge axes a_i × b_j,
+/// of length ≤ 1, the unnormalised gap, which is smaller).
+pub fn obb_separation(
+    ha: &Vector3<f64>,
+    ra: &Matrix3<f64>,
+    hb: &Vector3<f64>,
+    rb: &Matrix3<f64>,
+    t: &Vector3<f64>,
+) -> Option<f64> {
     // b's axes and t in a's frame
     let c = ra.transpose() * rb;
     let tt = ra.transpose() * t;
     let eps = 1e-12 * (ha.max() + hb.max());
     let ac = c.map(|x| x.abs() + 1e-12);
+    let gap = |d: f64, reach: f64| {
+        let g = d.abs() - (reach + eps);
+        (g > 0.0).then_some(g)
+    };
     // a's axes
     for i in 0..3 {
         let rb_proj = hb[0] * ac[(i, 0)] + hb[1] * ac[(i, 1)] + hb[2] * ac[(i, 2)];
-        if tt[i].abs() > ha[i] + rb_proj + eps {
-            return false;
+        if let Some(g) = gap(tt[i], ha[i] + rb_proj) {
+            return Some(g);
         }
     }
     // b's axes
     for j in 0..3 {
         let ra_proj = ha[0] * ac[(0, j)] + ha[1] * ac[(1, j)] + ha[2] * ac[(2, j)];
         let tj = tt[0] * c[(0, j)] + tt[1] * c[(1, j)] + tt[2] * c[(2, j)];
-        if tj.abs() > ra_proj + hb[j] + eps {
-            return false;
+        if let Some(g) = gap(tj, ra_proj + hb[j]) {
+            return Some(g);
         }
     }
     // cross products a_i × b_j
@@ -70,12 +87,19 @@ pub fn obb_overlap(
             let ra_proj = ha[i1] * ac[(i2, j)] + ha[i2] * ac[(i1, j)];
             let rb_proj = hb[j1] * ac[(i, j2)] + hb[j2] * ac[(i, j1)];
             let d = tt[i2] * c[(i1, j)] - tt[i1] * c[(i2, j)];
-            if d.abs() > ra_proj + rb_proj + eps {
-                return false;
+            if let Some(g) = gap(d, ra_proj + rb_proj) {
+                return Some(g);
             }
         }
     }
-    true
+    None
+}
+
+/// d = min |q ∓ q0| of two unit quaternions: the rotation between them turns by
+/// θ = 4 asin(d/2) ≤ π d.
+pub fn quaternion_distance(q: &UnitQuaternion<f64>, q0: &UnitQuaternion<f64>) -> f64 {
+    let (a, b) = (q.quaternion().coords, q0.quaternion().coords);
+    (a - b).norm().min((a + b).norm())
 }
 
 /// The pair list of a packing, with the reference state it is valid around.
@@ -190,8 +214,7 @@ impl NeighborList {
                 let dx = (x - x0).norm();
                 // the rotation angle is θ = 4 asin(d/2) ≤ π d, d = min |q ∓ q0|: the exact
                 // angle (an atan2) only when the cheap bound cannot decide
-                let (a, b) = (q.quaternion().coords, q0.quaternion().coords);
-                let d = (a - b).norm().min((a + b).norm());
+                let d = quaternion_distance(q, q0);
                 dx + self.radius * std::f64::consts::PI * d > 0.5 * self.skin
                     && dx + self.radius * q.angle_to(q0) > 0.5 * self.skin
             })

@@ -379,23 +379,27 @@ fn dispatch(
 /// η ≥ 1 (no energy, no force) without solving. Two support-function evaluations, taken at the
 /// direction's scale r·n = 1 (the bound is scale-free), where the support form's anchors lie:
 /// `warm`'s anchors serve them and keep them for the next check.
+///
+/// `Some(gap)` when certified: the plane normal to n separates the particles by gap ≥ 0
+/// (length units), so they stay apart while their points move by less than gap in all.
 pub fn certainly_apart(
     shape_i: &Shape,
     pose_i: &Pose,
     shape_j: &Shape,
     pose_j: &Pose,
     warm: &mut WarmStart,
-) -> bool {
+) -> Option<f64> {
     let r = pose_i.center - pose_j.center;
     let rn = r.dot(&warm.normal);
     if rn.is_nan() || rn <= 0.0 {
-        return false;
+        return None;
     }
     let n = warm.normal * (1.0 / rn);
     let (hi, hj) =
         warm.anchors
             .supports(shape_i, &pose_i.to_body(&-n), shape_j, &pose_j.to_body(&n));
-    hi + hj <= 1.0
+    // h is positively homogeneous: along the unit normal the supports are rn·(hi, hj)/|n̂|
+    (hi + hj <= 1.0).then(|| rn * (1.0 - (hi + hj)) / warm.normal.norm())
 }
 
 /// Like [`contact`] but with exactly one method and no fallback (for cross-checks and the

@@ -70,7 +70,20 @@ impl GaussNewton {
     /// M from `contacts` (those of `system`'s last evaluation). `None` without contacts, or if
     /// IC(0) breaks down.
     pub fn new(system: &System, contacts: &[PairContact], shift: f64) -> Option<GaussNewton> {
-        let k = system.coords_per_particle();
+        // the block size as a constant, as in `solve_in_place`
+        match system.coords_per_particle() {
+            6 => Self::build::<6>(system, contacts, shift),
+            3 => Self::build::<3>(system, contacts, shift),
+            k => unreachable!("coordinates per particle are 3 or 6, not {k}"),
+        }
+    }
+
+    /// [`GaussNewton::new`] for blocks of size `K` (coordinates per particle).
+    fn build<const K: usize>(
+        system: &System,
+        contacts: &[PairContact],
+        shift: f64,
+    ) -> Option<GaussNewton> {
         let n = system.n();
         let mut diag_m: Vec<Block> = vec![[0.0; 36]; n];
         // (row particle, column particle, block), row > column
@@ -85,52 +98,55 @@ impl GaussNewton {
             let (i, j) = (c.pair.i as usize, c.pair.j as usize);
             let outer = |a: usize, b: usize| {
                 let mut m = [0.0; 36];
-                for r in 0..k {
+                for r in 0..K {
                     let wr = w * g[a + r];
-                    for q in 0..k {
-                        m[r * k + q] = wr * g[b + q];
+                    for q in 0..K {
+                        m[r * K + q] = wr * g[b + q];
                     }
                 }
                 m
             };
-            add(&mut diag_m[i], &outer(0, 0), k);
-            add(&mut diag_m[j], &outer(k, k), k);
+            add::<K>(&mut diag_m[i], &outer(0, 0));
+            add::<K>(&mut diag_m[j], &outer(K, K));
             if i == j {
                 // a contact with the particle's own image: both halves act on one particle
-                add(&mut diag_m[i], &outer(0, k), k);
-                add(&mut diag_m[i], &outer(k, 0), k);
+                add::<K>(&mut diag_m[i], &outer(0, K));
+                add::<K>(&mut diag_m[i], &outer(K, 0));
             } else if i > j {
-                lower.push((i, j, outer(0, k)));
+                lower.push((i, j, outer(0, K)));
             } else {
-                lower.push((j, i, outer(k, 0)));
+                lower.push((j, i, outer(K, 0)));
             }
         }
         let trace: f64 = diag_m
             .iter()
-            .map(|b| (0..k).map(|r| b[r * k + r]).sum::<f64>())
+            .map(|b| (0..K).map(|r| b[r * K + r]).sum::<f64>())
             .sum();
-        let mu = shift * trace / (n * k) as f64;
+        let mu = shift * trace / (n * K) as f64;
         if !(mu > 0.0 && mu.is_finite()) {
             return None;
         }
         for b in &mut diag_m {
-            (0..k).for_each(|r| b[r * k + r] += mu);
+            (0..K).for_each(|r| b[r * K + r] += mu);
         }
         // block rows by increasing column; several contacts of one pair (images) summed
         lower.sort_by_key(|&(r, c, _)| (r, c));
         let mut rows_m: Vec<Vec<(usize, Block)>> = vec![Vec::new(); n];
         for (r, c, b) in lower {
             match rows_m[r].last_mut() {
-                Some((last, acc)) if *last == c => add(acc, &b, k),
+                Some((last, acc)) if *last == c => add::<K>(acc, &b),
                 _ => rows_m[r].push((c, b)),
             }
         }
-        Self::factor(k, &rows_m, &diag_m)
+        Self::factor::<K>(&rows_m, &diag_m)
     }
 
     /// IC(0), left-looking by block rows: L_IK = (M_IK − Σ_{J<K} L_IJ L_KJᵀ) L_KK⁻ᵀ over the
     /// J in both rows' patterns, then L_II = chol(M_II − Σ_K L_IK L_IKᵀ).
-    fn factor(k: usize, rows_m: &[Vec<(usize, Block)>], diag_m: &[Block]) -> Option<GaussNewton> {
+    fn factor<const K: usize>(
+        rows_m: &[Vec<(usize, Block)>],
+        diag_m: &[Block],
+    ) -> Option<GaussNewton> {
         let n = diag_m.len();
         let mut rows: Vec<Vec<(usize, Block)>> = Vec::with_capacity(n);
         let mut diag: Vec<Block> = Vec::with_capacity(n);
@@ -143,7 +159,7 @@ impl GaussNewton {
                 while p < ri.len() && q < rk.len() {
                     match ri[p].0.cmp(&rk[q].0) {
                         std::cmp::Ordering::Equal => {
-                            sub_abt(&mut s, &ri[p].1, &rk[q].1, k);
+                            sub_abt::<K>(&mut s, &ri[p].1, &rk[q].1);
                             p += 1;
                             q += 1;
                         }
@@ -154,54 +170,67 @@ impl GaussNewton {
                 // X L_KKᵀ = S, column by column (forward substitution along each row)
                 let lkk = &diag[kk];
                 let mut x = [0.0; 36];
-                for r in 0..k {
-                    for c in 0..k {
-                        let mut t = s[r * k + c];
+                for r in 0..K {
+                    for c in 0..K {
+                        let mut t = s[r * K + c];
                         for m in 0..c {
-                            t -= x[r * k + m] * lkk[c * k + m];
+                            t -= x[r * K + m] * lkk[c * K + m];
                         }
-                        x[r * k + c] = t / lkk[c * k + c];
+                        x[r * K + c] = t / lkk[c * K + c];
                     }
                 }
                 row.push((kk, x));
             }
             let mut d = diag_m[i];
             for (_, l) in &row {
-                sub_abt(&mut d, l, l, k);
+                sub_abt::<K>(&mut d, l, l);
             }
-            diag.push(cholesky(&d, k)?);
+            diag.push(cholesky::<K>(&d)?);
             rows.push(row);
         }
-        Some(GaussNewton { k, rows, diag })
+        Some(GaussNewton { k: K, rows, diag })
     }
 
     /// v ← (L Lᵀ)⁻¹ v.
     pub fn solve_in_place(&self, v: &mut [f64]) {
-        let k = self.k;
+        // the block size as a constant, so that the block loops unroll (k is 6, or 3 for
+        // spheres, which the protocol does not precondition); the same operations either way
+        match self.k {
+            6 => self.solve_blocks::<6>(v),
+            3 => self.solve_blocks::<3>(v),
+            k => unreachable!("coordinates per particle are 3 or 6, not {k}"),
+        }
+    }
+
+    /// [`GaussNewton::solve_in_place`] for blocks of size `K` = `self.k`.
+    fn solve_blocks<const K: usize>(&self, v: &mut [f64]) {
         // forward: L y = b
         for (i, (row, d)) in self.rows.iter().zip(&self.diag).enumerate() {
-            let mut b = [0.0; 6];
-            b[..k].copy_from_slice(&v[i * k..i * k + k]);
+            let mut b = [0.0; K];
+            b.copy_from_slice(&v[i * K..i * K + K]);
             for (kk, l) in row {
-                for (r, br) in b.iter_mut().enumerate().take(k) {
-                    *br -= (0..k).map(|c| l[r * k + c] * v[kk * k + c]).sum::<f64>();
+                let vk = &v[kk * K..kk * K + K];
+                for (r, br) in b.iter_mut().enumerate() {
+                    *br -= (0..K).map(|c| l[r * K + c] * vk[c]).sum::<f64>();
                 }
             }
-            for r in 0..k {
-                let t = b[r] - (0..r).map(|c| d[r * k + c] * v[i * k + c]).sum::<f64>();
-                v[i * k + r] = t / d[r * k + r];
+            for r in 0..K {
+                let t = b[r] - (0..r).map(|c| d[r * K + c] * v[i * K + c]).sum::<f64>();
+                v[i * K + r] = t / d[r * K + r];
             }
         }
         // backward: Lᵀ x = y, scattering each solved block into the rows above it
         for (i, (row, d)) in self.rows.iter().zip(&self.diag).enumerate().rev() {
-            for r in (0..k).rev() {
-                let t = v[i * k + r] - (r + 1..k).map(|c| d[c * k + r] * v[i * k + c]).sum::<f64>();
-                v[i * k + r] = t / d[r * k + r];
+            for r in (0..K).rev() {
+                let t = v[i * K + r] - (r + 1..K).map(|c| d[c * K + r] * v[i * K + c]).sum::<f64>();
+                v[i * K + r] = t / d[r * K + r];
             }
+            let mut x = [0.0; K];
+            x.copy_from_slice(&v[i * K..i * K + K]);
             for (kk, l) in row {
-                for c in 0..k {
-                    let t: f64 = (0..k).map(|r| l[r * k + c] * v[i * k + r]).sum();
-                    v[kk * k + c] -= t;
+                for c in 0..K {
+                    let t: f64 = (0..K).map(|r| l[r * K + c] * x[r]).sum();
+                    v[kk * K + c] -= t;
                 }
             }
         }
@@ -209,33 +238,33 @@ impl GaussNewton {
 }
 
 /// a += b.
-fn add(a: &mut Block, b: &Block, k: usize) {
-    a.iter_mut().zip(b).take(k * k).for_each(|(x, y)| *x += y);
+fn add<const K: usize>(a: &mut Block, b: &Block) {
+    a.iter_mut().zip(b).take(K * K).for_each(|(x, y)| *x += y);
 }
 
 /// s −= a bᵀ.
-fn sub_abt(s: &mut Block, a: &Block, b: &Block, k: usize) {
-    for r in 0..k {
-        for c in 0..k {
-            s[r * k + c] -= (0..k).map(|m| a[r * k + m] * b[c * k + m]).sum::<f64>();
+fn sub_abt<const K: usize>(s: &mut Block, a: &Block, b: &Block) {
+    for r in 0..K {
+        for c in 0..K {
+            s[r * K + c] -= (0..K).map(|m| a[r * K + m] * b[c * K + m]).sum::<f64>();
         }
     }
 }
 
-/// Lower-triangular Cholesky factor of a symmetric k×k block; `None` if a pivot is not
+/// Lower-triangular Cholesky factor of a symmetric K×K block; `None` if a pivot is not
 /// positive (or not finite).
-fn cholesky(a: &Block, k: usize) -> Option<Block> {
+fn cholesky<const K: usize>(a: &Block) -> Option<Block> {
     let mut l = [0.0; 36];
-    for r in 0..k {
+    for r in 0..K {
         for c in 0..=r {
-            let s = a[r * k + c] - (0..c).map(|q| l[r * k + q] * l[c * k + q]).sum::<f64>();
+            let s = a[r * K + c] - (0..c).map(|q| l[r * K + q] * l[c * K + q]).sum::<f64>();
             if r == c {
                 if !(s > 0.0 && s.is_finite()) {
                     return None;
                 }
-                l[r * k + r] = s.sqrt();
+                l[r * K + r] = s.sqrt();
             } else {
-                l[r * k + c] = s / l[c * k + c];
+                l[r * K + c] = s / l[c * K + c];
             }
         }
     }

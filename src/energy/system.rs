@@ -8,7 +8,7 @@
 //! vector ξ = ℓ θ scaled by a length ℓ (physics.md), applied in the lab frame:
 //! q ← exp(θ/2) ⊗ q. The gradient is ∂U/∂r = −F and ∂U/∂ξ = −τ/ℓ.
 
-use crate::contact::broad_phase::{obb_overlap, NeighborList, PairImage};
+use crate::contact::broad_phase::{obb_separation, quaternion_distance, NeighborList, PairImage};
 use crate::contact::{
     certainly_apart, contact_spheres, contact_update, ContactError, SolverSettings, WarmStart,
 };
@@ -40,6 +40,9 @@ pub struct Counters {
     pub fallbacks: u64,
     /// Neighbour-list rebuilds.
     pub rebuilds: u64,
+    /// Candidate pairs skipped as still apart by their proven-apart budget (no box test, no
+    /// certificate, no solve).
+    pub apart_skips: u64,
     /// Gauss–Newton preconditioner factorisations (`energy::gauss_newton`).
     pub preconditioner_builds: u64,
     /// Of those, factorisations that failed (L-BFGS then used its γI).
@@ -64,6 +67,13 @@ pub struct System {
     skin: f64,
     list: Option<NeighborList>,
     warm: Vec<Option<WarmStart>>,
+    /// Odometers (`Odometer`): per particle, a bound on the path its points have travelled
+    /// since the list was built.
+    odometer: Odometer,
+    /// Per list pair, where its particles' odometers may go before it must be tested again
+    /// (0: test it): proven apart with a gap g when they read o_i, o_j, it stays apart while
+    /// (o_i′ − o_i) + (o_j′ − o_j) < g, i.e. o_i′ + o_j′ < o_i + o_j + g. Reset with the list.
+    apart: Vec<u64>,
     /// Reused buffers (no allocation per evaluation): poses, and per chunk of the pair list
     /// the overlapping pairs it found, in list order.
     poses: Vec<Pose>,
@@ -80,12 +90,82 @@ const CHUNK: usize = 256;
 /// default (see `solve_pairs`).
 const PARALLEL_MIN_PAIRS: usize = 4 * CHUNK;
 
+/// Per particle, a bound on the path its points have travelled since the last reset, in fixed
+/// point (units of 2⁻⁴⁰ length): each evaluation adds |Δr| + R π d (R the bounding radius,
+/// d = min |q ∓ q′|, so that R π d ≥ R θ bounds the rotation's displacement of any point)
+/// against the previous evaluation, rounded up. Integers add exactly, so a pair's travel since
+/// its proof of separation is the exact difference of readings, and never underestimated.
+#[derive(Clone, Debug, Default)]
+struct Odometer {
+    units: Vec<u64>,
+    centers: Vec<Vector3<f64>>,
+    orient: Vec<UnitQuaternion<f64>>,
+}
+
+impl Odometer {
+    /// Units per length: 2⁴⁰ (resolution 9e-13; a reading overflows only after 1.6e7 lengths).
+    const SCALE: f64 = (1u64 << 40) as f64;
+    /// Readings past this force a reset (with the list), far from overflow.
+    const LIMIT: u64 = 1 << 62;
+
+    /// All readings to zero at the current configuration.
+    fn reset(&mut self, centers: &[Vector3<f64>], orient: &[UnitQuaternion<f64>]) {
+        self.units.clear();
+        self.units.resize(centers.len(), 0);
+        self.centers.clear();
+        self.centers.extend_from_slice(centers);
+        self.orient.clear();
+        self.orient.extend_from_slice(orient);
+    }
+
+    /// Adds each particle's move since the last call; false if a reading passed `LIMIT` (or the
+    /// particle count changed): the caller then resets.
+    fn advance(
+        &mut self,
+        centers: &[Vector3<f64>],
+        orient: &[UnitQuaternion<f64>],
+        radius: f64,
+    ) -> bool {
+        if centers.len() != self.units.len() {
+            return false;
+        }
+        let mut ok = true;
+        for k in 0..centers.len() {
+            let d = (centers[k] - self.centers[k]).norm()
+                + radius * std::f64::consts::PI * quaternion_distance(&orient[k], &self.orient[k]);
+            if d != 0.0 {
+                // rounded up, one unit more for the rounding of d itself; a non-finite move
+                // saturates, and the reset then tests every pair
+                let step = if d.is_finite() {
+                    (d * Self::SCALE).ceil() as u64 + 1
+                } else {
+                    u64::MAX
+                };
+                self.units[k] = self.units[k].saturating_add(step);
+                ok &= self.units[k] < Self::LIMIT;
+            }
+        }
+        self.centers.copy_from_slice(centers);
+        self.orient.copy_from_slice(orient);
+        ok
+    }
+
+    /// A proven gap in units, rounded down, less its rounding (≈ 1e-12 of the pair's reach).
+    fn gap_units(gap: f64, reach: f64) -> u64 {
+        ((gap - 1e-12 * reach) * Self::SCALE).floor().max(0.0) as u64
+    }
+}
+
+/// One chunk of the pair loop: the pairs, their warm starts and their apart limits.
+type Job<'a> = (&'a [PairImage], &'a mut [Option<WarmStart>], &'a mut [u64]);
+
 /// One chunk's outcome in an evaluation.
 #[derive(Clone, Debug, Default)]
 struct Chunk {
     contacts: Vec<PairContact>,
     solves: u64,
     fallbacks: u64,
+    apart_skips: u64,
     error: Option<ContactError>,
 }
 
@@ -109,6 +189,8 @@ impl System {
             skin: 0.3 * a,
             list: None,
             warm: vec![],
+            odometer: Odometer::default(),
+            apart: vec![],
             poses: vec![],
             chunks: vec![],
             found: vec![],
@@ -188,6 +270,7 @@ impl System {
         }
         self.list = None;
         self.warm.clear();
+        self.apart.clear();
     }
 
     fn ensure_list(&mut self) {
@@ -196,7 +279,10 @@ impl System {
             Some(l) => l.needs_rebuild(&self.pbc, &self.centers, &self.orient),
         };
         if !stale {
-            return;
+            let radius = self.shape.bounding_radius();
+            if self.odometer.advance(&self.centers, &self.orient, radius) {
+                return;
+            }
         }
         // The list's image shifts refer to the centres as they are (not wrapped), so that a
         // minimiser restoring an earlier state keeps them consistent.
@@ -224,6 +310,9 @@ impl System {
             }
         }
         self.warm = warm;
+        self.apart.clear();
+        self.apart.resize(new.pairs.len(), 0);
+        self.odometer.reset(&self.centers, &self.orient);
         self.list = Some(new);
         self.counters.rebuilds += 1;
     }
@@ -251,29 +340,44 @@ impl System {
         }
         let poses = &self.poses;
         let centers = &self.centers;
-        // Solves one pair, updating its warm start in place; an overlapping pair goes to `out`.
+        let odo = &self.odometer.units;
+        // Solves one pair, updating its warm start and its apart limit in place; an overlapping
+        // pair goes to `out`.
         let solve = |p: &PairImage,
                      w: &mut Option<WarmStart>,
+                     apart: &mut u64,
                      out: &mut Chunk|
          -> Result<(), ContactError> {
             let (i, j) = (p.i as usize, p.j as usize);
             let cj = centers[j] + p.offset(l);
             let r = centers[i] - cj;
-            // bounding spheres, then (except for spheres, where they are exact, and pairs in
-            // contact at the last solve, which the boxes would rarely reject) the boxes
-            let touching = w.as_ref().is_some_and(|ws| ws.eta < 1.0);
-            if r.norm_squared() >= reach * reach
-                || (!sphere
-                    && !touching
-                    && !obb_overlap(
-                        &half,
-                        poses[i].rotation(),
-                        &half,
-                        poses[j].rotation(),
-                        &(-r),
-                    ))
-            {
+            if r.norm_squared() >= reach * reach {
                 return Ok(());
+            }
+            // superellipsoids: a pair proven apart by a gap larger than its particles have moved
+            // since is still apart (`apart`); then the boxes (except pairs in contact at the last
+            // solve, which they would rarely reject) and the certificate from the last normal,
+            // whose gaps renew the limit. (Spheres: the bounding spheres are exact.)
+            let travelled = odo[i] + odo[j];
+            if travelled < *apart {
+                out.apart_skips += 1;
+                return Ok(());
+            }
+            *apart = 0;
+            let mut proven =
+                |gap: f64| *apart = travelled.saturating_add(Odometer::gap_units(gap, reach));
+            let touching = w.as_ref().is_some_and(|ws| ws.eta < 1.0);
+            if !sphere && !touching {
+                if let Some(gap) = obb_separation(
+                    &half,
+                    poses[i].rotation(),
+                    &half,
+                    poses[j].rotation(),
+                    &(-r),
+                ) {
+                    proven(gap);
+                    return Ok(());
+                }
             }
             let c = if closed_sphere {
                 // from the centres alone: no poses, and no warm start to keep
@@ -283,9 +387,11 @@ impl System {
                 // exact skip: a pair that was apart and whose previous normal still proves it
                 // apart (η ≥ 1) needs no solve; pairs in contact go straight to the solver
                 if let Some(ws) = w {
-                    if !sphere && ws.eta >= 1.0 && certainly_apart(shape, &poses[i], shape, &pj, ws)
-                    {
-                        return Ok(());
+                    if !sphere && ws.eta >= 1.0 {
+                        if let Some(gap) = certainly_apart(shape, &poses[i], shape, &pj, ws) {
+                            proven(gap);
+                            return Ok(());
+                        }
                     }
                 }
                 contact_update(shape, &poses[i], shape, &pj, settings, w)
@@ -311,13 +417,14 @@ impl System {
         };
         // Every pair is solved even after an error (the first one in list order is returned),
         // so the warm starts left behind do not depend on how the list was split.
-        let run = |(pairs, warm): (&[PairImage], &mut [Option<WarmStart>]), out: &mut Chunk| {
+        let run = |(pairs, warm, apart): Job, out: &mut Chunk| {
             out.contacts.clear();
             out.solves = 0;
             out.fallbacks = 0;
+            out.apart_skips = 0;
             out.error = None;
-            for (p, w) in pairs.iter().zip(warm.iter_mut()) {
-                if let Err(e) = solve(p, w, out) {
+            for ((p, w), a) in pairs.iter().zip(warm.iter_mut()).zip(apart.iter_mut()) {
+                if let Err(e) = solve(p, w, a, out) {
                     out.error.get_or_insert(e);
                 }
             }
@@ -339,12 +446,16 @@ impl System {
             list.pairs
                 .par_chunks(CHUNK)
                 .zip(self.warm.par_chunks_mut(CHUNK))
+                .zip(self.apart.par_chunks_mut(CHUNK))
                 .zip(self.chunks.par_iter_mut())
-                .for_each(|(job, out)| run(job, out));
+                .for_each(|(((p, w), a), out)| run((p, w, a), out));
         } else {
             // sequential: one chunk in a plain loop, whose contacts become `found` without a copy
             self.chunks.resize_with(1, Chunk::default);
-            run((&list.pairs, &mut self.warm), &mut self.chunks[0]);
+            run(
+                (&list.pairs, &mut self.warm, &mut self.apart),
+                &mut self.chunks[0],
+            );
         }
         if let [one] = &mut self.chunks[..] {
             std::mem::swap(&mut self.found, &mut one.contacts);
@@ -357,6 +468,7 @@ impl System {
         for c in &self.chunks {
             self.counters.solves += c.solves;
             self.counters.fallbacks += c.fallbacks;
+            self.counters.apart_skips += c.apart_skips;
         }
         match self.chunks.iter().find_map(|c| c.error.as_ref()) {
             Some(err) => Err(err.clone()),
@@ -538,6 +650,46 @@ mod tests {
         }
         for q in &s.orient {
             assert!((q.quaternion().norm() - 1.0).abs() < 4.0 * f64::EPSILON);
+        }
+    }
+
+    /// The proven-apart budgets skip only pairs that are apart: along a random walk of small
+    /// steps (translations and rotations, as a minimiser's), a system that keeps its list, warm
+    /// starts and budgets finds the same overlapping pairs as a fresh system at every step, and
+    /// the same energy to the solver's tolerance (the skipped certificates would have moved the
+    /// power anchors, so the bits may differ), while many candidate pairs are skipped.
+    #[test]
+    fn apart_budgets_skip_only_pairs_that_are_apart() {
+        for (p, axes) in [(0.85, [1.0, 0.7, 1.4]), (1.0, [0.8, 1.0, 1.25])] {
+            let mut s = dense_system(p, axes, 60, 9.5, 5);
+            let k = s.coords_per_particle();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+            let mut skips = 0;
+            for step in 0..60 {
+                let d: Vec<f64> = (0..k * s.n())
+                    .map(|_| 2e-3 * (rng.random::<f64>() - 0.5))
+                    .collect();
+                s.retract(&d);
+                let before = s.counters.apart_skips;
+                let u = s.energy().unwrap();
+                skips += s.counters.apart_skips - before;
+                let mut fresh = System::new(s.shape, s.pbc, s.centers.clone(), s.orient.clone());
+                let u_fresh = fresh.energy().unwrap();
+                let pairs = |sys: &System| {
+                    let mut v: Vec<_> = sys.last_contacts().iter().map(|c| c.pair).collect();
+                    v.sort_unstable();
+                    v
+                };
+                assert_eq!(pairs(&s), pairs(&fresh), "p = {p}, step {step}");
+                assert!(
+                    (u - u_fresh).abs() <= 1e-9 * u_fresh,
+                    "p = {p}: {u} vs {u_fresh}"
+                );
+            }
+            let tested = s.counters.solves + skips;
+            // measured: 61% (p = 0.85) and 41% (p = 1) of the pairs solved or skipped; a third
+            // catches budgets that are lost (reset by every evaluation, or never renewed)
+            assert!(skips * 3 > tested, "p = {p}: {skips} skips of {tested}");
         }
     }
 
