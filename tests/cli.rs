@@ -443,6 +443,7 @@ fn pack_writes_files_and_prints_the_summary() {
         &["--n", "1"],
         &["--precondition-shift", "-0.1"],
         &["--precondition-refresh", "0"],
+        &["--lbfgs-memory", "0"],
     ] {
         let (o, _, stderr) = run(bad);
         assert!(!o.status.success(), "{bad:?} accepted");

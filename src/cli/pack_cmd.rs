@@ -249,6 +249,11 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         args.precondition_refresh >= 1,
         "--precondition-refresh must be at least 1"
     );
+    ensure!(
+        args.lbfgs_memory != Some(0),
+        "--lbfgs-memory must be at least 1 (0 pairs leave L-BFGS without curvature: steepest \
+         descent)"
+    );
     if args.out.is_none() && !args.json && args.log.is_none() {
         bail!("nothing to do: give --out FILE, --json and/or --log FILE");
     }
