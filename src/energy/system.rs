@@ -4,6 +4,11 @@
 //! its previous solution. Pairs are solved in parallel (rayon) but reduced in the fixed order of
 //! the pair list, so energy and gradient have the same bits for any number of threads.
 //!
+//! A pair proven apart (its boxes' separating axis, or the certificate from its last normal)
+//! keeps the gap of that proof, and is skipped while its particles have travelled less than the
+//! gap since (`Odometer`): an exact skip, which in a jammed (0.85, 0.7, 2) packing moved by 1e-6
+//! to 1e-3 per coordinate between evaluations saved 13–25% of each evaluation.
+//!
 //! Coordinates: per particle the centre r (3) and, unless the particles are spheres, a rotation
 //! vector ξ = ℓ θ scaled by a length ℓ (physics.md), applied in the lab frame:
 //! q ← exp(θ/2) ⊗ q. The gradient is ∂U/∂r = −F and ∂U/∂ξ = −τ/ℓ.
@@ -40,7 +45,7 @@ pub struct Counters {
     pub fallbacks: u64,
     /// Neighbour-list rebuilds.
     pub rebuilds: u64,
-    /// Candidate pairs skipped as still apart by their proven-apart budget (no box test, no
+    /// Candidate pairs skipped as still apart by their proven-apart limit (no box test, no
     /// certificate, no solve).
     pub apart_skips: u64,
     /// Gauss–Newton preconditioner factorisations (`energy::gauss_newton`).
