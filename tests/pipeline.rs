@@ -164,14 +164,16 @@ fn shards_merged_equal_one_whole_run() {
         .map(|r| superjam::pipeline::cached::cache_key(r).unwrap())
         .collect();
     // The split follows the cache keys, which change with the engine version: take the fewest
-    // shards that give every shard a part and none the whole (a real split).
+    // shards of which none owns the whole and at least two own a part (a real split; a shard
+    // that owns nothing must then compute nothing). Shards take keys by hash modulo their count,
+    // so with 6 requests all of them fall in one shard of n with probability n^-5.
     let owned = |shard: &Shard| keys.iter().filter(|k| shard.owns(k)).count();
-    let n = (2..=reqs.len() as u64)
+    let n = (2..=16)
         .find(|&n| {
-            (0..n).all(|index| {
-                let o = owned(&Shard { index, count: n });
-                o > 0 && o < reqs.len()
-            })
+            let parts: Vec<usize> = (0..n)
+                .map(|index| owned(&Shard { index, count: n }))
+                .collect();
+            parts.iter().all(|&o| o < reqs.len()) && parts.iter().filter(|&&o| o > 0).count() >= 2
         })
         .expect("some shard count splits the smoke requests");
     let mut computed = 0;
@@ -193,6 +195,10 @@ fn shards_merged_equal_one_whole_run() {
     assert_eq!(computed, reqs.len());
     let merged = ctx(&parts.path().join("merged"), Scale::Smoke);
     for k in 1..=n {
+        if owned(&format!("{k}/{n}").parse::<Shard>().unwrap()) == 0 {
+            // it computed nothing and made no cache
+            continue;
+        }
         let src = superjam::io::Cache::new(parts.path().join(format!("shard{k}/data/cache")));
         let s = merged.cache.merge_from(&src).unwrap();
         assert_eq!((s.conflicts, s.corrupt), (0, 0));

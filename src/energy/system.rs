@@ -142,7 +142,7 @@ impl Odometer {
                 // rounded up, one unit more for the rounding of d itself; a non-finite move
                 // saturates, and the reset then tests every pair
                 let step = if d.is_finite() {
-                    (d * Self::SCALE).ceil() as u64 + 1
+                    ((d * Self::SCALE).ceil() as u64).saturating_add(1)
                 } else {
                     u64::MAX
                 };
@@ -284,8 +284,11 @@ impl System {
             Some(l) => l.needs_rebuild(&self.pbc, &self.centers, &self.orient),
         };
         if !stale {
+            // spheres prove no pair apart (their bounding spheres are exact), so their odometers
+            // stay at zero and their limits at "test"
             let radius = self.shape.bounding_radius();
-            if self.odometer.advance(&self.centers, &self.orient, radius) {
+            if self.shape.is_sphere() || self.odometer.advance(&self.centers, &self.orient, radius)
+            {
                 return;
             }
         }
@@ -658,23 +661,37 @@ mod tests {
         }
     }
 
-    /// The proven-apart budgets skip only pairs that are apart: along a random walk of small
-    /// steps (translations and rotations, as a minimiser's), a system that keeps its list, warm
-    /// starts and budgets finds the same overlapping pairs as a fresh system at every step, and
-    /// the same energy to the solver's tolerance (the skipped certificates would have moved the
-    /// power anchors, so the bits may differ), while many candidate pairs are skipped.
+    /// The proven-apart limits skip only pairs that are apart: along a random walk of small
+    /// steps (translations and rotations, as a minimiser's), with a return to an earlier state
+    /// every 10 steps (a line search's) and a compression halfway (the list is rebuilt), a system
+    /// that keeps its list, warm starts and limits finds the same overlapping pairs as a fresh
+    /// system at every step, and the same energy to the solver's tolerance (the skipped
+    /// certificates would have moved the power anchors, so the bits may differ), while many
+    /// candidate pairs are skipped. The pair loop runs in parallel chunks (`parallel_min_pairs`).
     #[test]
     fn apart_budgets_skip_only_pairs_that_are_apart() {
         for (p, axes) in [(0.85, [1.0, 0.7, 1.4]), (1.0, [0.8, 1.0, 1.25])] {
             let mut s = dense_system(p, axes, 60, 9.5, 5);
+            s.parallel_min_pairs = Some(0);
             let k = s.coords_per_particle();
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
             let mut skips = 0;
+            let mut saved = (s.centers.clone(), s.orient.clone());
             for step in 0..60 {
-                let d: Vec<f64> = (0..k * s.n())
-                    .map(|_| 2e-3 * (rng.random::<f64>() - 0.5))
-                    .collect();
-                s.retract(&d);
+                if step == 30 {
+                    s.rescale_box(0.995 * s.pbc.length()).unwrap();
+                }
+                if step % 10 == 5 {
+                    (s.centers, s.orient) = saved.clone();
+                } else {
+                    let d: Vec<f64> = (0..k * s.n())
+                        .map(|_| 2e-3 * (rng.random::<f64>() - 0.5))
+                        .collect();
+                    s.retract(&d);
+                }
+                if step % 10 == 0 {
+                    saved = (s.centers.clone(), s.orient.clone());
+                }
                 let before = s.counters.apart_skips;
                 let u = s.energy().unwrap();
                 skips += s.counters.apart_skips - before;
@@ -692,8 +709,9 @@ mod tests {
                 );
             }
             let tested = s.counters.solves + skips;
-            // measured: 61% (p = 0.85) and 41% (p = 1) of the pairs solved or skipped; a third
-            // catches budgets that are lost (reset by every evaluation, or never renewed)
+            // of the pairs that were solved or skipped (not counting those the boxes or the
+            // certificate rejected), measured 61% (p = 0.85) and 42% (p = 1); a third catches
+            // limits that are lost (reset by every evaluation, or never renewed)
             assert!(skips * 3 > tested, "p = {p}: {skips} skips of {tested}");
         }
     }
