@@ -177,10 +177,12 @@ fn shards_merged_equal_one_whole_run() {
         })
         .expect("some shard count splits the smoke requests");
     let mut computed = 0;
+    let mut mines = vec![];
     for k in 1..=n {
         let mut c = ctx(&parts.path().join(format!("shard{k}")), Scale::Smoke);
         let shard = format!("{k}/{n}").parse::<Shard>().unwrap();
         let mine = owned(&shard);
+        mines.push(mine);
         c.shard = Some(shard);
         let done = (fig5.compute)(&c).unwrap();
         let b = done.batch.unwrap();
@@ -194,8 +196,8 @@ fn shards_merged_equal_one_whole_run() {
     }
     assert_eq!(computed, reqs.len());
     let merged = ctx(&parts.path().join("merged"), Scale::Smoke);
-    for k in 1..=n {
-        if owned(&format!("{k}/{n}").parse::<Shard>().unwrap()) == 0 {
+    for (k, mine) in (1..=n).zip(mines) {
+        if mine == 0 {
             // it computed nothing and made no cache
             continue;
         }

@@ -398,7 +398,8 @@ pub fn certainly_apart(
     let (hi, hj) =
         warm.anchors
             .supports(shape_i, &pose_i.to_body(&-n), shape_j, &pose_j.to_body(&n));
-    // h is positively homogeneous: along the unit normal the supports are rn·(hi, hj)/|n̂|
+    // h is positively homogeneous: along the unit normal normal/|normal| the supports are
+    // rn·(hi, hj)/|normal|, and the plane's gap rn·(1 − hi − hj)/|normal|
     (hi + hj <= 1.0).then(|| rn * (1.0 - (hi + hj)) / warm.normal.norm())
 }
 
