@@ -558,7 +558,13 @@ pub(crate) fn finish(
         // it, where the support form's roots are already anchored.
         None => frame.anchor_roots(eta, &point, &nu),
     }
-    let upper = frame.upper_bound(&point);
+    // the support form's anchors of f sit at unit scale (`PairFrame::upper_bound`)
+    let scale = if method == Method::Support && frame.shape_j.pow_f().general() {
+        eta
+    } else {
+        1.0
+    };
+    let upper = frame.upper_bound(&point, scale);
     let lower = lower.unwrap_or_else(|| frame.lower_bound(&nu));
     let gap = (upper - lower) / eta;
     let slack = 32.0 * f64::EPSILON * eta;

@@ -208,13 +208,25 @@ impl<'a> PairFrame<'a> {
         }
     }
 
-    /// The certificate's upper bound at point x: η ≤ max(g_i, g_j)(x).
+    /// The certificate's upper bound at point x: η ≤ max(g_i, g_j)(x), evaluated at scale s as
+    /// s · max(g_i, g_j)(x_s), x_s the point whose offsets from both centres are x's divided by s
+    /// (gauges are homogeneous of degree one about their centres). The support form passes its
+    /// η: its tangency point is η times the unit-scale support points at which
+    /// `anchor_implicit` anchored f's powers, so x_s lies beside those anchors and the powers
+    /// need no `powf` however far η is from 1 (in a deep overlap, |η − 1| > 2⁻¹⁰, every power
+    /// missed its series). Other methods pass s = 1.
     #[inline]
-    pub fn upper_bound(&self, x: &Vector3<f64>) -> f64 {
+    pub fn upper_bound(&self, x: &Vector3<f64>, s: f64) -> f64 {
         // max(g_i, g_j) = max(f_i, f_j)^{1/(2p)}: one root instead of two (same p)
-        let fi = self.f_i_value(x);
-        let fj = self.f_j_value(x);
-        self.gauge_from_f(fi.max(fj))
+        if s == 1.0 {
+            let fi = self.f_i_value(x);
+            let fj = self.f_j_value(x);
+            return self.gauge_from_f(fi.max(fj));
+        }
+        let inv = 1.0 / s;
+        let fi = self.shape_i.f_with(&(self.body_i(x) * inv), &self.pow_fi);
+        let fj = self.f_j_value(&(x * inv));
+        s * self.gauge_from_f(fi.max(fj))
     }
 
     /// The certificate's lower bound at direction n: η ≥ r·n / (h_i(−n) + h_j(n)) (0 unless
@@ -541,6 +553,47 @@ mod tests {
         assert_eq!(f.solve_scaled(b), x);
         assert_eq!(f.solve_scaled(c), y);
         Some((x / s, y / s))
+    }
+
+    /// The bound evaluated at scale s is max(g_i, g_j)(x) to rounding, whatever s: gauges are
+    /// homogeneous of degree one about their centres. Checked against the gauges from exact
+    /// powers; 16 ε covers the division by s (≲ 1 ulp in g), the series powers (≤ 4 ε), the
+    /// root (≤ 4 ε) and the product by s.
+    #[test]
+    fn upper_bound_at_any_scale_is_the_gauge_maximum() {
+        use nalgebra::UnitQuaternion;
+        for (p, axes) in [
+            (0.85, [0.7, 1.0, 2.0]),
+            (1.5, [1.0; 3]),
+            (1.0, [0.8, 1.0, 1.25]),
+        ] {
+            let shape = Shape::new(p, axes).unwrap();
+            let pi = Pose::new(
+                Vector3::new(1.1, -0.4, 0.9),
+                UnitQuaternion::from_euler_angles(0.3, -1.2, 2.0),
+            );
+            let pj = Pose::new(
+                Vector3::new(-0.2, 0.3, -0.5),
+                UnitQuaternion::from_euler_angles(-0.7, 0.4, 0.1),
+            );
+            let mut anchors = PairAnchors::default();
+            let frame = PairFrame::new(&shape, &pi, &shape, &pj, &mut anchors);
+            let gauge = |y: &Vector3<f64>| shape.f(y).powf(1.0 / (2.0 * p));
+            for x in [
+                Vector3::new(0.4, -0.1, 0.8),
+                Vector3::new(1.3, 0.2, -0.3),
+                frame.r * 0.45,
+            ] {
+                let exact = gauge(&frame.body_i(&x)).max(gauge(&x));
+                for s in [1.0, 0.6, 0.97, 1.0 + 1e-9, 1.3, 1.9] {
+                    let got = frame.upper_bound(&x, s);
+                    assert!(
+                        (got - exact).abs() <= 16.0 * f64::EPSILON * exact,
+                        "p={p} s={s}: {got} vs {exact}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
