@@ -140,7 +140,9 @@ impl<'a> PairFrame<'a> {
         }
     }
 
-    /// Anchors the gauge root at a predicted η (the gauge at the tangency point).
+    /// Anchors the gauge root at a predicted η (the gauge at the tangency point). It does
+    /// something only where the root's inverse power, 2p, needs no `powf`; for a general 2p the
+    /// support form's certificate takes the root near 1 instead ([`PairFrame::upper_bound`]).
     #[inline]
     pub fn anchor_gauge(&self, eta: f64) {
         self.root_g.seed(eta);
@@ -208,13 +210,15 @@ impl<'a> PairFrame<'a> {
         }
     }
 
-    /// The certificate's upper bound at point x: η ≤ max(g_i, g_j)(x), evaluated at scale s as
-    /// s · max(g_i, g_j)(x_s), x_s the point whose offsets from both centres are x's divided by s
-    /// (gauges are homogeneous of degree one about their centres). The support form passes its
-    /// η: its tangency point is η times the unit-scale support points at which
-    /// `anchor_implicit` anchored f's powers, so x_s lies beside those anchors and the powers
-    /// need no `powf` however far η is from 1 (in a deep overlap, |η − 1| > 2⁻¹⁰, every power
-    /// missed its series). Other methods pass s = 1.
+    /// The certificate's upper bound at point x: η ≤ max(g_i, g_j)(x), each gauge evaluated at
+    /// scale s as g(y) = s · g(y/s), y the offset of x from that particle's centre (gauges are
+    /// homogeneous of degree one about their centres). The support form passes its η: its
+    /// tangency point is η times each particle's unit-scale support point, where
+    /// `anchor_implicit` anchored f's powers, so the offsets divided by η lie beside those
+    /// anchors and the powers need no `powf` however far η is from 1 (taken at scale 1, every
+    /// power missed its series wherever |η − 1| exceeded its window, 2⁻¹⁰: deep overlaps and
+    /// separated pairs). The root is then taken near 1, where its anchor stays from one solve to
+    /// the next. Other methods pass s = 1.
     #[inline]
     pub fn upper_bound(&self, x: &Vector3<f64>, s: f64) -> f64 {
         // max(g_i, g_j) = max(f_i, f_j)^{1/(2p)}: one root instead of two (same p)
@@ -540,6 +544,7 @@ impl Ldl3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::SolverSettings;
 
     /// Both solvers, checked to agree, unscaled.
     fn solve_spd3(
@@ -557,17 +562,20 @@ mod tests {
 
     /// The bound evaluated at scale s is max(g_i, g_j)(x) to rounding, whatever s: gauges are
     /// homogeneous of degree one about their centres. Checked against the gauges from exact
-    /// powers; 16 ε covers the division by s (≲ 1 ulp in g), the series powers (≤ 4 ε), the
-    /// root (≤ 4 ε) and the product by s.
+    /// powers, for two particles of one p and different axes; 16 ε covers the division by s
+    /// (≲ 1 ulp in g), the series powers (≤ 4 ε), the root (≤ 4 ε) and the product by s.
     #[test]
     fn upper_bound_at_any_scale_is_the_gauge_maximum() {
         use nalgebra::UnitQuaternion;
-        for (p, axes) in [
-            (0.85, [0.7, 1.0, 2.0]),
-            (1.5, [1.0; 3]),
-            (1.0, [0.8, 1.0, 1.25]),
+        for (p, axes_i, axes_j) in [
+            (0.85, [0.7, 1.0, 2.0], [1.0, 0.8, 1.3]),
+            (1.5, [1.0; 3], [0.9, 1.2, 1.0]),
+            (1.0, [0.8, 1.0, 1.25], [1.0; 3]),
         ] {
-            let shape = Shape::new(p, axes).unwrap();
+            let (si, sj) = (
+                Shape::new(p, axes_i).unwrap(),
+                Shape::new(p, axes_j).unwrap(),
+            );
             let pi = Pose::new(
                 Vector3::new(1.1, -0.4, 0.9),
                 UnitQuaternion::from_euler_angles(0.3, -1.2, 2.0),
@@ -577,15 +585,16 @@ mod tests {
                 UnitQuaternion::from_euler_angles(-0.7, 0.4, 0.1),
             );
             let mut anchors = PairAnchors::default();
-            let frame = PairFrame::new(&shape, &pi, &shape, &pj, &mut anchors);
-            let gauge = |y: &Vector3<f64>| shape.f(y).powf(1.0 / (2.0 * p));
+            let frame = PairFrame::new(&si, &pi, &sj, &pj, &mut anchors);
+            let gauge = |shape: &Shape, y: &Vector3<f64>| shape.f(y).powf(1.0 / (2.0 * p));
             for x in [
                 Vector3::new(0.4, -0.1, 0.8),
                 Vector3::new(1.3, 0.2, -0.3),
                 frame.r * 0.45,
             ] {
-                let exact = gauge(&frame.body_i(&x)).max(gauge(&x));
-                for s in [1.0, 0.6, 0.97, 1.0 + 1e-9, 1.3, 1.9] {
+                let exact = gauge(&si, &frame.body_i(&x)).max(gauge(&sj, &x));
+                // 1 + 1e-9 right after 1 keeps the anchors of the first: the series path
+                for s in [1.0, 1.0 + 1e-9, 0.6, 0.97, 1.3, 1.9] {
                     let got = frame.upper_bound(&x, s);
                     assert!(
                         (got - exact).abs() <= 16.0 * f64::EPSILON * exact,
@@ -593,6 +602,39 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// At the support form's solution of a pair with |η − 1| far beyond the series' window,
+    /// the bound at scale η is served by the anchors the solve set at the unit-scale support
+    /// points (none moves: a `powf` would re-anchor), while the same bound at scale 1 misses.
+    #[test]
+    fn upper_bound_at_the_solutions_scale_uses_the_solves_anchors() {
+        use nalgebra::UnitQuaternion;
+        let (si, sj) = (
+            Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap(),
+            Shape::new(0.85, [1.0, 0.8, 1.3]).unwrap(),
+        );
+        let q = UnitQuaternion::from_euler_angles(0.3, -1.2, 2.0);
+        let pj = Pose::new(
+            Vector3::zeros(),
+            UnitQuaternion::from_euler_angles(-0.7, 0.4, 0.1),
+        );
+        for (d, overlapping) in [(1.7, true), (3.4, false)] {
+            let pi = Pose::new(Vector3::new(d, 0.3 * d, -0.2 * d), q);
+            let mut anchors = PairAnchors::default();
+            let frame = PairFrame::new(&si, &pi, &sj, &pj, &mut anchors);
+            let c = super::super::support::solve(&frame, &SolverSettings::default(), None)
+                .expect("support form converges");
+            assert_eq!(c.eta < 1.0, overlapping, "η = {}", c.eta);
+            assert!((c.eta - 1.0).abs() > 0.05, "η = {}", c.eta);
+            let cells =
+                |f: &PairFrame| [&f.pow_fi, &f.pow_fj].map(|a| a.each_ref().map(|c| c.get()));
+            let before = cells(&frame);
+            frame.upper_bound(&c.point, c.eta);
+            assert_eq!(cells(&frame), before, "η = {}: a power re-anchored", c.eta);
+            frame.upper_bound(&c.point, 1.0);
+            assert_ne!(cells(&frame), before, "η = {}: scale 1 should miss", c.eta);
         }
     }
 
