@@ -222,6 +222,8 @@ impl<'a> PairFrame<'a> {
     #[inline]
     pub fn upper_bound(&self, x: &Vector3<f64>, s: f64) -> f64 {
         // max(g_i, g_j) = max(f_i, f_j)^{1/(2p)}: one root instead of two (same p)
+        // s = 1 (every method but the support form with a general exponent) gives the same bits
+        // by either path; this one spares the hot solve loop a division and seven products
         if s == 1.0 {
             let fi = self.f_i_value(x);
             let fj = self.f_j_value(x);
