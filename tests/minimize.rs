@@ -13,7 +13,10 @@ use superjam::minimize::{
 
 /// A function on Rⁿ (retraction x ← x + δ). Counts how many retracts did not directly follow a
 /// `set_state` (L-BFGS's line search must always restart from its start point). With `m_inv`
-/// set it offers M⁻¹ as preconditioner, counting the directions it was applied to.
+/// set it offers M⁻¹ as preconditioner, counting the directions it was applied to. Its own stop
+/// test ([`Objective::stop_here`]) records every value it is asked about, counts the calls made
+/// elsewhere than at its latest evaluation (moved since, or other value and gradient), and holds
+/// at values ≤ `stop_at`.
 struct Flat<F: FnMut(&[f64], &mut [f64]) -> f64> {
     x: Vec<f64>,
     f: F,
@@ -21,6 +24,11 @@ struct Flat<F: FnMut(&[f64], &mut [f64]) -> f64> {
     loose_retracts: usize,
     m_inv: Option<DMatrix<f64>>,
     preconditioned: usize,
+    stop_at: Option<f64>,
+    asked: Vec<f64>,
+    asked_elsewhere: usize,
+    /// No set_state or retract since the last evaluation.
+    evaluated_here: bool,
 }
 
 impl<F: FnMut(&[f64], &mut [f64]) -> f64> Flat<F> {
@@ -32,6 +40,10 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> Flat<F> {
             loose_retracts: 0,
             m_inv: None,
             preconditioned: 0,
+            stop_at: None,
+            asked: vec![],
+            asked_elsewhere: 0,
+            evaluated_here: false,
         }
     }
 
@@ -52,16 +64,19 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Flat<F> {
     fn set_state(&mut self, s: &Vec<f64>) {
         self.x.copy_from_slice(s);
         self.just_set = true;
+        self.evaluated_here = false;
     }
     fn retract(&mut self, delta: &[f64]) {
         if !self.just_set {
             self.loose_retracts += 1;
         }
         self.just_set = false;
+        self.evaluated_here = false;
         self.x.iter_mut().zip(delta).for_each(|(x, d)| *x += d);
     }
     fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
         self.just_set = false;
+        self.evaluated_here = true;
         (self.f)(&self.x, grad)
     }
     fn precondition(&mut self, v: &mut [f64]) -> bool {
@@ -72,6 +87,18 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Flat<F> {
         v.copy_from_slice(r.as_slice());
         self.preconditioned += 1;
         true
+    }
+    fn stop_here(&mut self, value: f64, grad: &[f64]) -> bool {
+        let mut g = vec![0.0; self.x.len()];
+        let f = (self.f)(&self.x, &mut g);
+        if !self.evaluated_here
+            || f.to_bits() != value.to_bits()
+            || g.iter().zip(grad).any(|(a, b)| a != b)
+        {
+            self.asked_elsewhere += 1;
+        }
+        self.asked.push(value);
+        self.stop_at.is_some_and(|t| value <= t)
     }
 }
 
@@ -420,6 +447,44 @@ fn value_tolerance() {
         assert!(r.value <= 1e-6 && r.converged());
         assert!(r.grad_max_abs > stop.grad_tol);
         assert_report_matches_state(&mut obj, &r);
+    }
+}
+
+/// The objective's own test is asked at the start point and at every point the run reaches, right
+/// after evaluating it; a run it stops is, up to there, the same bits as one it never stops, and
+/// ends at the first point where it holds. FIRE with too long a time step for Rosenbrock goes
+/// back to its last finite point again and again: it is not asked there.
+#[test]
+fn objective_test_stops_at_the_first_point_it_holds() {
+    let mut unstable = Flat::new(rosenbrock_start(4), rosenbrock);
+    let r = fire().minimize(&mut unstable, &StopCriteria::default());
+    assert_eq!(r.reason, StopReason::NonFinite, "{r:?}");
+    assert!(unstable.asked.len() > 1);
+    assert_eq!(unstable.asked_elsewhere, 0);
+    // Rosenbrock's Hessian reaches ~2000 along the path: Δt = 0.01 for FIRE
+    for method in [
+        Method::Lbfgs(lbfgs()),
+        Method::Fire(fire().with_time_step(0.01)),
+    ] {
+        let mut free = Flat::new(rosenbrock_start(4), rosenbrock);
+        let r = method.minimize(&mut free, &StopCriteria::default());
+        assert!(r.converged(), "{r:?}");
+        assert_eq!(free.asked_elsewhere, 0);
+        // a test that holds at the point a third of the way along the run
+        let k = free.asked.len() / 3;
+        let at = free.asked[k];
+        let first = free.asked.iter().position(|&v| v <= at).unwrap();
+        assert!(first > 0, "the start point already passes");
+        let mut stopped = Flat::new(rosenbrock_start(4), rosenbrock);
+        stopped.stop_at = Some(at);
+        let r = method.minimize(&mut stopped, &StopCriteria::default());
+        assert_eq!(r.reason, StopReason::ObjectiveTest, "{r:?}");
+        assert!(!r.converged());
+        assert_eq!(stopped.asked_elsewhere, 0);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&stopped.asked), bits(&free.asked[..=first]));
+        assert_eq!(r.value.to_bits(), free.asked[first].to_bits());
+        assert_report_matches_state(&mut stopped, &r);
     }
 }
 

@@ -148,6 +148,25 @@ fn packings_are_deterministic_across_thread_counts() {
     }
 }
 
+/// The fast phase's overshoot test shortens the minimisation of the step that ends the fast
+/// phase, whose state the protocol drops (it returns to the last unjammed packing). Where it gives
+/// the full minimisation's verdict, as on these two, the packing is the same bits with and
+/// without it, for fewer energy evaluations.
+#[test]
+fn the_overshoot_test_keeps_packings_whose_verdict_it_shares() {
+    let superellipsoid = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap().spec();
+    for r in [req(sphere(), 32, 7), req(superellipsoid, 24, 3)] {
+        assert!(r.params.overshoot.is_some(), "on by default");
+        let mut off = r.clone();
+        off.params.overshoot = None;
+        let (a, b) = (pack(&r, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
+        assert_eq!(a.particles, b.particles);
+        assert_eq!(a.box_length.to_bits(), b.box_length.to_bits());
+        let evals = |p: &Packing| p.summary.as_ref().unwrap().energy_evaluations;
+        assert!(evals(&a) < evals(&b), "{} vs {}", evals(&a), evals(&b));
+    }
+}
+
 /// The file round trip is exact, and a truncated file is a clear error.
 #[test]
 fn packing_file_round_trip_and_truncation() {

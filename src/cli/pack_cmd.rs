@@ -7,6 +7,7 @@ use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
 use crate::protocol::compress::{protocol_lbfgs, protocol_lbfgs_memory, Progress, Protocol1Params};
+use crate::protocol::objective::OvershootTest;
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
@@ -113,6 +114,14 @@ pub struct PackArgs {
     /// L-BFGS directions between rebuilds of the Gauss–Newton preconditioner.
     #[arg(long, default_value_t = GaussNewtonParams::default().refresh)]
     precondition_refresh: usize,
+    /// Force balance at which the step that ends the fast phase counts as past onset (its state
+    /// is dropped, so this changes no packing, only its cost); 0 waits for --force-balance there
+    /// too.
+    #[arg(long, default_value_t = OvershootTest::default().force_balance_tol)]
+    overshoot_balance: f64,
+    /// Energy per particle above which --overshoot-balance applies; above --u-tol.
+    #[arg(long, default_value_t = OvershootTest::default().u_min)]
+    overshoot_u: f64,
 }
 
 /// The per-step CSV of `--log`, opened at the first step (a cached packing has none), written
@@ -254,6 +263,16 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         "--lbfgs-memory must be at least 1 (0 pairs leave L-BFGS without curvature: steepest \
          descent)"
     );
+    ensure!(
+        args.overshoot_balance >= 0.0 && args.overshoot_balance < 1.0,
+        "--overshoot-balance must be in [0, 1) (0: no early verdict), got {}",
+        args.overshoot_balance
+    );
+    ensure!(
+        args.overshoot_u > args.u_tol && args.overshoot_u < 1.0,
+        "--overshoot-u must be in (--u-tol, 1), got {}",
+        args.overshoot_u
+    );
     if args.out.is_none() && !args.json && args.log.is_none() {
         bail!("nothing to do: give --out FILE, --json and/or --log FILE");
     }
@@ -282,6 +301,10 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         preconditioner: (args.precondition_shift > 0.0).then_some(GaussNewtonParams {
             shift: args.precondition_shift,
             refresh: args.precondition_refresh,
+        }),
+        overshoot: (args.overshoot_balance > 0.0).then_some(OvershootTest {
+            force_balance_tol: args.overshoot_balance,
+            u_min: args.overshoot_u,
         }),
         ..Protocol1Params::default()
     };

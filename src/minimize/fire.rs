@@ -188,7 +188,8 @@ impl Minimizer for FireParams {
             obj.retract(&step);
             let f_new = mon.evaluate(obj, &mut g_new);
             mon.iterations += 1;
-            if all_finite(f_new, &g_new) {
+            let fresh = all_finite(f_new, &g_new);
+            if fresh {
                 non_finite = 0;
                 f = f_new;
                 std::mem::swap(&mut g, &mut g_new);
@@ -205,7 +206,14 @@ impl Minimizer for FireParams {
                 downhill = 0;
                 mon.restarts += 1;
             }
-            if let Some(reason) = mon.check(f, &g) {
+            // the objective's own test only where (f, g) is its latest evaluation, not after a
+            // return to the last finite point
+            let reason = if fresh {
+                mon.check_evaluated(obj, f, &g)
+            } else {
+                mon.check(f, &g)
+            };
+            if let Some(reason) = reason {
                 return mon.report(reason, f, &g);
             }
         }

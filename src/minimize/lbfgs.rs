@@ -167,7 +167,8 @@ impl Minimizer for LbfgsParams {
                     std::mem::swap(&mut g, &mut g_new);
                     f = f_new;
                     mon.iterations += 1;
-                    if let Some(reason) = mon.check(f, &g) {
+                    // the accepted point is the line search's last evaluation
+                    if let Some(reason) = mon.check_evaluated(obj, f, &g) {
                         return mon.report(reason, f, &g);
                     }
                 }

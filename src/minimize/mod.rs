@@ -56,6 +56,13 @@ pub trait Objective {
     fn precondition(&mut self, _v: &mut [f64]) -> bool {
         false
     }
+    /// The objective's own stopping test, asked at every point the run reaches (start point and
+    /// accepted iterates) right after evaluating it, once none of the [`StopCriteria`] holds:
+    /// true ends the run there with [`StopReason::ObjectiveTest`]. It must not change the state,
+    /// so a run it never stops is the same, bit for bit, as one without it. Default: never.
+    fn stop_here(&mut self, _value: f64, _grad: &[f64]) -> bool {
+        false
+    }
 }
 
 /// A norm over tangent coordinates (gradients, steps).
@@ -159,6 +166,9 @@ pub enum StopReason {
     /// The objective returned a non-finite value or gradient at the start point, or (FIRE) at
     /// every one of many successively shorter steps. The state is the last finite point.
     NonFinite,
+    /// The objective's own test held ([`Objective::stop_here`]). What it certifies is the
+    /// objective's to say.
+    ObjectiveTest,
 }
 
 impl StopReason {
@@ -179,6 +189,7 @@ impl StopReason {
             StopReason::MaxEvaluations => "max_evaluations",
             StopReason::LineSearchFailed => "line_search_failed",
             StopReason::NonFinite => "non_finite",
+            StopReason::ObjectiveTest => "objective_test",
         }
     }
 }
@@ -279,7 +290,7 @@ impl<'a> Monitor<'a> {
         if !all_finite(f, grad) {
             return Err(self.report(StopReason::NonFinite, f, grad));
         }
-        if let Some(reason) = self.check(f, grad) {
+        if let Some(reason) = self.check_evaluated(obj, f, grad) {
             return Err(self.report(reason, f, grad));
         }
         Ok(f)
@@ -325,6 +336,20 @@ impl<'a> Monitor<'a> {
             return Some(StopReason::MaxEvaluations);
         }
         None
+    }
+
+    /// [`Monitor::check`], then the objective's own test, at the point the objective has just
+    /// evaluated (its state and any data it keeps from the evaluation belong to this point).
+    fn check_evaluated<O: Objective>(
+        &mut self,
+        obj: &mut O,
+        value: f64,
+        grad: &[f64],
+    ) -> Option<StopReason> {
+        self.check(value, grad).or_else(|| {
+            obj.stop_here(value, grad)
+                .then_some(StopReason::ObjectiveTest)
+        })
     }
 
     fn report(&self, reason: StopReason, value: f64, grad: &[f64]) -> Report {

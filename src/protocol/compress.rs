@@ -10,6 +10,24 @@
 //! packing with U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
+//! Of the step that ends the fast phase only the verdict counts: its state is dropped for the
+//! last unjammed packing. Its minimisation therefore stops at the first state past onset by a
+//! looser test, U/N > 1e-5 with force balance below 1e-2 (`OvershootTest`), instead of going on
+//! to Δ. The minimiser asks that test at the points it reaches and the test changes nothing
+//! before it holds, so wherever both tests give the same verdict the packing is the same bits
+//! (`tests/protocol.rs`), for fewer evaluations:
+//! - (0.85, 0.7, 2) at N = 400, seeds 1–15: all 15 identical, 4.1% fewer evaluations (0 to
+//!   2,900 per seed; their unjammed fast steps' lowest balance at U/N > 1e-5 was 0.09, sampled
+//!   every tenth evaluation).
+//! - The quick tables (N = 128, 64 packings of 16 shapes): 62 identical, 3.5% fewer
+//!   evaluations. On 2 (prolate w = 1.25 seed 2019, self-dual seed 2020) the test held at
+//!   U/N ≈ 6e-5 on a step that went on to unjam: the fast phase ended one step early and the
+//!   paper's Δφ steps took over 0.01 lower, a different path (and 5k more evaluations each).
+//!   With 3e-2 that happened on 7 of the 64.
+//!
+//! Such a misjudged step only starts the paper's steps earlier; it never changes what the
+//! protocol ends on, a packing of the same kind.
+//!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
 //! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). For
 //! spheres the search therefore continues to a second, much smaller target `onset_u_tol`
@@ -54,7 +72,7 @@
 //! (`Jammed::branch_restarts`, at most `MAX_RESTARTS`, after which the closest jammed packing is
 //! returned and its U/N shows that the window was missed).
 
-use super::objective::EnergyObjective;
+use super::objective::{EnergyObjective, OvershootTest};
 use super::search::{s_target, Bracket, SearchMethod};
 use crate::contact::ContactError;
 use crate::energy::{force_balance, network, GaussNewtonParams, Network, System};
@@ -100,6 +118,11 @@ pub struct Protocol1Params {
     /// (Packing files written before it existed read as `None`, as they were computed.)
     #[serde(default)]
     pub preconditioner: Option<GaussNewtonParams>,
+    /// The fast phase's early verdict on a step past onset (module docs), or `None` to wait for
+    /// force balance Δ there too. Default: on, default settings. (Packing files written before
+    /// it existed read as `None`, as they were computed.)
+    #[serde(default)]
+    pub overshoot: Option<OvershootTest>,
     /// Largest number of compression/decompression steps. Default 2000.
     pub max_steps: usize,
     /// Iterations per minimisation round. Default 20 000.
@@ -141,6 +164,7 @@ impl Default for Protocol1Params {
             minimizer: Method::Lbfgs(protocol_lbfgs(PROTOCOL_LBFGS_MEMORY)),
             confirm: Method::Fire(FireParams::default()),
             preconditioner: Some(GaussNewtonParams::default()),
+            overshoot: Some(OvershootTest::default()),
             max_steps: 2000,
             max_iterations: 20_000,
             confirm_tol: 1e-3,
@@ -292,8 +316,13 @@ fn onset_network_by_count(net: &Network, dof: usize) -> bool {
 /// Minimises until unjammed (U/N < U_tol) or force-balanced. The gradient tolerance handed to
 /// the minimiser is derived from the current mean contact force, so it is re-derived and the run
 /// continued until the force balance itself holds; a run that stalls or fails its line search
-/// hands over to the second minimiser.
-pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, ProtocolError> {
+/// hands over to the second minimiser. With `overshoot`, a state that passes that test first is
+/// returned as jammed at once (the fast phase's verdict, module docs).
+pub fn relax(
+    system: &mut System,
+    params: &Protocol1Params,
+    overshoot: Option<OvershootTest>,
+) -> Result<Relaxed, ProtocolError> {
     const ROUNDS: usize = 8;
     let n = system.n() as f64;
     let k = system.coords_per_particle();
@@ -358,19 +387,33 @@ pub fn relax(system: &mut System, params: &Protocol1Params) -> Result<Relaxed, P
         // mean 3.5 s either way, medians 3.2 s preconditioned and 3.6–3.8 s plain, at 31k
         // against 51k evaluations), and the plain minimiser keeps their packings as they were.
         let preconditioner = params.preconditioner.filter(|_| !system.shape.is_sphere());
-        let mut obj = EnergyObjective::new(system).with_preconditioner(preconditioner);
+        let mut obj = EnergyObjective::new(system)
+            .with_preconditioner(preconditioner)
+            .with_overshoot_test(overshoot);
         let report = method.minimize(&mut obj, &stop);
         if let Some(e) = obj.failure.take() {
             return Err(e.into());
         }
         evaluations += report.evaluations;
+        if let Some(balance) = obj.overshoot_balance {
+            return Ok(Relaxed {
+                u_per_particle: report.value / n,
+                jammed: true,
+                balance,
+                reason: report.reason,
+                evaluations,
+            });
+        }
         last_reason = report.reason;
         // Stalls and failed line searches go to the other minimiser; tolerances, and a run cut
         // off by its iteration limit, to another round of the same one (near onset L-BFGS
         // converges slowly but steadily, where a switch to FIRE spends a round for nothing:
         // 20 000 iterations for 4e-4 of U/N on a prolate packing at U/N ≈ 1.5e-10).
         use_second = match report.reason {
-            StopReason::ValueTolerance | StopReason::GradientTolerance => false,
+            // (the objective's test returned above)
+            StopReason::ValueTolerance
+            | StopReason::GradientTolerance
+            | StopReason::ObjectiveTest => false,
             StopReason::MaxIterations | StopReason::MaxEvaluations => use_second,
             StopReason::Stalled | StopReason::LineSearchFailed | StopReason::NonFinite => {
                 !use_second
@@ -396,7 +439,10 @@ pub fn jam(
         && params.u_tol > 0.0
         && params.onset_u_tol > 0.0
         && params.onset_u_tol <= params.u_tol
-        && params.force_balance_tol > 0.0)
+        && params.force_balance_tol > 0.0
+        && params
+            .overshoot
+            .is_none_or(|o| o.force_balance_tol > 0.0 && o.u_min > params.u_tol))
     {
         return Err(ProtocolError::BadParams(format!("{params:?}")));
     }
@@ -416,7 +462,8 @@ pub fn jam(
         finish(system, params, at_u_tol, steps, start_evals, tally)
     };
     for k in 0..params.max_steps {
-        let mut r = match relax(&mut system, &target) {
+        let overshoot = if fast { params.overshoot } else { None };
+        let mut r = match relax(&mut system, &target, overshoot) {
             Ok(r) => r,
             Err(ProtocolError::Unresolved { .. }) if at_u_tol.is_some() => {
                 // Past the paper's packing, near U/N ~ onset_u_tol, neither minimiser reached

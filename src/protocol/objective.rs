@@ -1,18 +1,45 @@
 //! The system energy as a minimiser objective. A contact-solver failure inside an evaluation is
 //! kept (the first one) and reported as an infinite energy, so that the minimiser stops; the
 //! protocol then turns it into an error: it is never hidden. Optionally it preconditions L-BFGS
-//! with the Gauss–Newton Hessian of its current contacts (`energy::gauss_newton`).
+//! with the Gauss–Newton Hessian of its current contacts (`energy::gauss_newton`), and it can
+//! end a minimisation early on the fast phase's overshoot test ([`OvershootTest`]).
 
 use crate::contact::ContactError;
-use crate::energy::{GaussNewton, GaussNewtonParams, System};
+use crate::energy::{force_balance, GaussNewton, GaussNewtonParams, System};
 use crate::minimize::Objective;
 use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// The fast phase's verdict on a step past onset, reached before full force balance: the
+/// minimisation stops once U/N > `u_min` and ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩ < `force_balance_tol`
+/// (Protocol 1's module docs say why this changes no packing).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OvershootTest {
+    /// Force-balance threshold of the verdict, looser than Δ. Dimensionless. Default 1e-2
+    /// (Protocol 1's module docs: 3e-2 misjudged more steps).
+    pub force_balance_tol: f64,
+    /// Energy per particle above which the verdict may be given (units of ε). Default 1e-5,
+    /// 10⁵ U_tol.
+    pub u_min: f64,
+}
+
+impl Default for OvershootTest {
+    fn default() -> Self {
+        OvershootTest {
+            force_balance_tol: 1e-2,
+            u_min: 1e-5,
+        }
+    }
+}
 
 /// Wraps a system; `failure` holds the first contact error met.
 pub struct EnergyObjective<'a> {
     pub system: &'a mut System,
     pub failure: Option<ContactError>,
     preconditioner: Option<Preconditioner>,
+    overshoot: Option<OvershootTest>,
+    /// The force balance at which the overshoot test held, if it did.
+    pub overshoot_balance: Option<f64>,
 }
 
 /// The Gauss–Newton factor and when to rebuild it.
@@ -29,7 +56,15 @@ impl<'a> EnergyObjective<'a> {
             system,
             failure: None,
             preconditioner: None,
+            overshoot: None,
+            overshoot_balance: None,
         }
+    }
+
+    /// Stops the minimisation on `test` (`None`: never).
+    pub fn with_overshoot_test(mut self, test: Option<OvershootTest>) -> Self {
+        self.overshoot = test;
+        self
     }
 
     /// Preconditions L-BFGS by the Gauss–Newton Hessian, rebuilt from the contacts of the last
@@ -88,6 +123,23 @@ impl Objective for EnergyObjective<'_> {
         };
         f.solve_in_place(v);
         true
+    }
+    /// The overshoot test, on the contacts of the evaluation just made (the minimiser's
+    /// contract for `stop_here`).
+    fn stop_here(&mut self, value: f64, grad: &[f64]) -> bool {
+        let Some(test) = self.overshoot else {
+            return false;
+        };
+        if value / self.system.n() as f64 <= test.u_min {
+            return false;
+        }
+        let k = self.system.coords_per_particle();
+        let balance = force_balance(grad, k, self.system.last_contacts());
+        let stop = balance < test.force_balance_tol;
+        if stop {
+            self.overshoot_balance = Some(balance);
+        }
+        stop
     }
     fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
         match self.system.energy_grad(grad) {
