@@ -444,6 +444,10 @@ fn pack_writes_files_and_prints_the_summary() {
         &["--precondition-shift", "-0.1"],
         &["--precondition-refresh", "0"],
         &["--lbfgs-memory", "0"],
+        &["--overshoot-balance", "1"],
+        &["--overshoot-balance", "-1"],
+        &["--overshoot-balance", "NaN"],
+        &["--overshoot-u", "1e-12"],
     ] {
         let (o, _, stderr) = run(bad);
         assert!(!o.status.success(), "{bad:?} accepted");

@@ -470,6 +470,12 @@ fn objective_test_stops_at_the_first_point_it_holds() {
         let r = method.minimize(&mut free, &StopCriteria::default());
         assert!(r.converged(), "{r:?}");
         assert_eq!(free.asked_elsewhere, 0);
+        // the paths where "just evaluated" could go wrong were taken: line searches of more
+        // than one trial (L-BFGS), uphill restarts (FIRE)
+        match method {
+            Method::Lbfgs(_) => assert!(r.evaluations > r.iterations + 1, "{r:?}"),
+            Method::Fire(_) => assert!(r.restarts > 0, "{r:?}"),
+        }
         // a test that holds at the point a third of the way along the run
         let k = free.asked.len() / 3;
         let at = free.asked[k];
@@ -485,6 +491,12 @@ fn objective_test_stops_at_the_first_point_it_holds() {
         assert_eq!(bits(&stopped.asked), bits(&free.asked[..=first]));
         assert_eq!(r.value.to_bits(), free.asked[first].to_bits());
         assert_report_matches_state(&mut stopped, &r);
+        // a test that holds at the start point ends the run there
+        let mut at_start = Flat::new(rosenbrock_start(4), rosenbrock);
+        at_start.stop_at = Some(free.asked[0]);
+        let r = method.minimize(&mut at_start, &StopCriteria::default());
+        assert_eq!(r.reason, StopReason::ObjectiveTest, "{r:?}");
+        assert_eq!((r.iterations, r.evaluations), (0, 1));
     }
 }
 

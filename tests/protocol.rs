@@ -162,9 +162,52 @@ fn the_overshoot_test_keeps_packings_whose_verdict_it_shares() {
         let (a, b) = (pack(&r, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
         assert_eq!(a.particles, b.particles);
         assert_eq!(a.box_length.to_bits(), b.box_length.to_bits());
-        let evals = |p: &Packing| p.summary.as_ref().unwrap().energy_evaluations;
-        assert!(evals(&a) < evals(&b), "{} vs {}", evals(&a), evals(&b));
+        let (sa, sb) = (a.summary.as_ref().unwrap(), b.summary.as_ref().unwrap());
+        assert_eq!(
+            (
+                sa.phi.to_bits(),
+                sa.z.to_bits(),
+                sa.n_contacts,
+                sa.n_rattlers
+            ),
+            (
+                sb.phi.to_bits(),
+                sb.z.to_bits(),
+                sb.n_contacts,
+                sb.n_rattlers
+            )
+        );
+        assert_eq!(sa.u_per_particle.to_bits(), sb.u_per_particle.to_bits());
+        assert_eq!(sa.confirmed, sb.confirmed);
+        for key in [
+            "at_u_tol",
+            "compression_steps",
+            "rejected_hypostatic",
+            "branch_restarts",
+            "fast_retreats",
+        ] {
+            assert_eq!(sa.extra.get(key), sb.extra.get(key), "{key}");
+        }
+        assert!(
+            sa.energy_evaluations < sb.energy_evaluations,
+            "{} vs {}",
+            sa.energy_evaluations,
+            sb.energy_evaluations
+        );
     }
+}
+
+/// Parameters written before the preconditioner and the overshoot test existed read as the run
+/// they describe: neither.
+#[test]
+fn older_protocol_parameters_read_without_the_newer_options() {
+    let mut v = serde_json::to_value(Protocol1Params::default()).unwrap();
+    let m = v.as_object_mut().unwrap();
+    assert!(m.remove("preconditioner").is_some() && m.remove("overshoot").is_some());
+    let p: Protocol1Params = serde_json::from_value(v).unwrap();
+    assert_eq!(p.preconditioner, None);
+    assert_eq!(p.overshoot, None);
+    assert_eq!(p.delta_phi, Protocol1Params::default().delta_phi);
 }
 
 /// The file round trip is exact, and a truncated file is a clear error.

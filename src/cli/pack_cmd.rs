@@ -114,12 +114,13 @@ pub struct PackArgs {
     /// L-BFGS directions between rebuilds of the Gauss–Newton preconditioner.
     #[arg(long, default_value_t = GaussNewtonParams::default().refresh)]
     precondition_refresh: usize,
-    /// Force balance at which the step that ends the fast phase counts as past onset (its state
-    /// is dropped, so this changes no packing, only its cost); 0 waits for --force-balance there
-    /// too.
+    /// Force balance at which the step that ends the fast phase counts as past onset: its state is
+    /// dropped, so this changes a packing only where its verdict differs from the full
+    /// minimisation's (README); 0 waits for --force-balance there too.
     #[arg(long, default_value_t = OvershootTest::default().force_balance_tol)]
     overshoot_balance: f64,
-    /// Energy per particle above which --overshoot-balance applies; above --u-tol.
+    /// Energy per particle above which --overshoot-balance applies; above --u-tol (unchecked
+    /// with --overshoot-balance 0).
     #[arg(long, default_value_t = OvershootTest::default().u_min)]
     overshoot_u: f64,
 }
@@ -269,7 +270,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         args.overshoot_balance
     );
     ensure!(
-        args.overshoot_u > args.u_tol && args.overshoot_u < 1.0,
+        args.overshoot_balance == 0.0 || (args.overshoot_u > args.u_tol && args.overshoot_u < 1.0),
         "--overshoot-u must be in (--u-tol, 1), got {}",
         args.overshoot_u
     );

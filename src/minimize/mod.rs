@@ -56,10 +56,11 @@ pub trait Objective {
     fn precondition(&mut self, _v: &mut [f64]) -> bool {
         false
     }
-    /// The objective's own stopping test, asked at every point the run reaches (start point and
-    /// accepted iterates) right after evaluating it, once none of the [`StopCriteria`] holds:
-    /// true ends the run there with [`StopReason::ObjectiveTest`]. It must not change the state,
-    /// so a run it never stops is the same, bit for bit, as one without it. Default: never.
+    /// The objective's own stopping test, asked at the start point and at every accepted point
+    /// right after evaluating it (not where FIRE returns to its last finite point), once none of
+    /// the [`StopCriteria`] holds: true ends the run there with [`StopReason::ObjectiveTest`]. It
+    /// must not change the state, so a run it never stops is the same, bit for bit, as one
+    /// without it. Default: never.
     fn stop_here(&mut self, _value: f64, _grad: &[f64]) -> bool {
         false
     }

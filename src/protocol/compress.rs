@@ -13,20 +13,24 @@
 //! Of the step that ends the fast phase only the verdict counts: its state is dropped for the
 //! last unjammed packing. Its minimisation therefore stops at the first state past onset by a
 //! looser test, U/N > 1e-5 with force balance below 1e-2 (`OvershootTest`), instead of going on
-//! to Δ. The minimiser asks that test at the points it reaches and the test changes nothing
-//! before it holds, so wherever both tests give the same verdict the packing is the same bits
+//! to Δ. The test is asked from the step's start point on (an affinely compressed unjammed
+//! packing, far from balance) at the points the minimiser reaches, and it changes nothing before
+//! it holds, so wherever both tests give the same verdict the packing is the same bits
 //! (`tests/protocol.rs`), for fewer evaluations:
 //! - (0.85, 0.7, 2) at N = 400, seeds 1–15: all 15 identical, 4.1% fewer evaluations (0 to
 //!   2,900 per seed; their unjammed fast steps' lowest balance at U/N > 1e-5 was 0.09, sampled
 //!   every tenth evaluation).
-//! - The quick tables (N = 128, 64 packings of 16 shapes): 62 identical, 3.5% fewer
+//! - The other families at N = 400 (prolate w = 1.5, oblate w = 0.65, self-dual, superballs
+//!   p = 1.5 and 0.75, seeds 1–5; spheres, seeds 1–30): 54 of 55 identical, 1–4% fewer
+//!   evaluations by family; superball p = 1.5 seed 3 was misjudged (as below).
+//! - The quick tables (N = 128, 64 packings of 32 shapes): 62 identical, 3.5% fewer
 //!   evaluations. On 2 (prolate w = 1.25 seed 2019, self-dual seed 2020) the test held at
 //!   U/N ≈ 6e-5 on a step that went on to unjam: the fast phase ended one step early and the
-//!   paper's Δφ steps took over 0.01 lower, a different path (and 5k more evaluations each).
-//!   With 3e-2 that happened on 7 of the 64.
+//!   paper's Δφ steps took over 0.01 lower, a different path to a different packing (and 5k
+//!   more evaluations each). With 3e-2 that happened on 7 of the 64.
 //!
-//! Such a misjudged step only starts the paper's steps earlier; it never changes what the
-//! protocol ends on, a packing of the same kind.
+//! A misjudged step thus changes the packing the way another seed would: the paper's steps start
+//! earlier, and the protocol still ends on the first jammed packing of its Δφ walk.
 //!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
 //! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). For
@@ -282,7 +286,8 @@ pub struct Jammed {
     /// Searches started again because the bracket closed on a jammed end outside the window.
     pub branch_restarts: usize,
     /// Fast-phase steps whose minimisation neither minimiser resolved, retreated from like an
-    /// overshoot (0 or 1: the fast phase ends there).
+    /// overshoot (0 or 1: the fast phase ends there). A step that the overshoot test judges
+    /// first retreats the same way but is not counted here.
     pub fast_retreats: usize,
     /// The onset search ended early on a minimisation that neither minimiser resolved; the
     /// packing is the certified one closest to onset met before.
@@ -395,7 +400,10 @@ pub fn relax(
             return Err(e.into());
         }
         evaluations += report.evaluations;
-        if let Some(balance) = obj.overshoot_balance {
+        if report.reason == StopReason::ObjectiveTest {
+            let balance = obj
+                .overshoot_balance
+                .expect("the overshoot test records the balance it passed");
             return Ok(Relaxed {
                 u_per_particle: report.value / n,
                 jammed: true,
@@ -410,10 +418,8 @@ pub fn relax(
         // converges slowly but steadily, where a switch to FIRE spends a round for nothing:
         // 20 000 iterations for 4e-4 of U/N on a prolate packing at U/N ≈ 1.5e-10).
         use_second = match report.reason {
-            // (the objective's test returned above)
-            StopReason::ValueTolerance
-            | StopReason::GradientTolerance
-            | StopReason::ObjectiveTest => false,
+            StopReason::ValueTolerance | StopReason::GradientTolerance => false,
+            StopReason::ObjectiveTest => unreachable!("returned above"),
             StopReason::MaxIterations | StopReason::MaxEvaluations => use_second,
             StopReason::Stalled | StopReason::LineSearchFailed | StopReason::NonFinite => {
                 !use_second
@@ -490,9 +496,12 @@ pub fn jam(
         };
         let dof = system.shape.dof();
         let mut net = None;
+        // the overshoot test's verdict is balanced to 1e-2 only: the count certifies nothing
+        // there, and the step is retreated from below in any case
+        let overshoot_verdict = r.reason == StopReason::ObjectiveTest;
         if r.jammed {
             let nw = network(system.n(), dof, system.last_contacts());
-            if !rigid_by_count(&nw, dof) {
+            if !overshoot_verdict && !rigid_by_count(&nw, dof) {
                 // unjammed in exact arithmetic, whatever its energy: a lower bound of onset
                 r.jammed = false;
                 r.u_per_particle = 0.0;

@@ -12,11 +12,11 @@ use serde::{Deserialize, Serialize};
 
 /// The fast phase's verdict on a step past onset, reached before full force balance: the
 /// minimisation stops once U/N > `u_min` and ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩ < `force_balance_tol`
-/// (Protocol 1's module docs say why this changes no packing).
+/// (Protocol 1's module docs: where and why it leaves the packing as it was).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OvershootTest {
-    /// Force-balance threshold of the verdict, looser than Δ. Dimensionless. Default 1e-2
-    /// (Protocol 1's module docs: 3e-2 misjudged more steps).
+    /// Force-balance threshold of the verdict (of use only above Δ). Dimensionless. Default
+    /// 1e-2 (Protocol 1's module docs: 3e-2 misjudged more steps).
     pub force_balance_tol: f64,
     /// Energy per particle above which the verdict may be given (units of ε). Default 1e-5,
     /// 10⁵ U_tol.
