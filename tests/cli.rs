@@ -448,6 +448,7 @@ fn pack_writes_files_and_prints_the_summary() {
         &["--overshoot-balance", "-1"],
         &["--overshoot-balance", "NaN"],
         &["--overshoot-u", "1e-12"],
+        &["--stop-at-balance", "maybe"],
     ] {
         let (o, _, stderr) = run(bad);
         assert!(!o.status.success(), "{bad:?} accepted");

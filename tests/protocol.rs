@@ -3,8 +3,9 @@
 
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
+use superjam::minimize::StopReason;
 use superjam::pipeline::cached::{cache_key, pack_cached};
-use superjam::protocol::compress::{jam, Protocol1Params};
+use superjam::protocol::compress::{jam, relax, Protocol1Params};
 use superjam::protocol::init::random_dilute;
 use superjam::protocol::run::{pack, PackRequest};
 use superjam::protocol::search::SearchMethod;
@@ -197,16 +198,53 @@ fn the_overshoot_test_keeps_packings_whose_verdict_it_shares() {
     }
 }
 
-/// Parameters written before the preconditioner and the overshoot test existed read as the run
-/// they describe: neither.
+/// With `stop_at_balance` a jammed minimisation ends at the first point L-BFGS accepts where the
+/// paper's criterion holds (U/N > U_tol, force balance < Δ), not at the gradient tolerance that
+/// bounds it: on the same path (L-BFGS lowers the energy at every accepted point, and the test
+/// changes no state), so earlier, at an energy no lower, and balanced to Δ.
+#[test]
+fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
+    let shape = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap();
+    let r = req(shape.spec(), 24, 3);
+    assert!(r.params.stop_at_balance, "on by default");
+    let s = random_dilute(&shape, r.n, r.params.phi_init, r.seed).unwrap();
+    let mut jammed = jam(s, &r.params, |_| {}).unwrap().system;
+    // well past onset, from the onset packing rescaled: a long jammed minimisation
+    let l = jammed.pbc.length() * (1.0f64 - 0.01).cbrt();
+    jammed.rescale_box(l).unwrap();
+    let relaxed = |stop_at_balance: bool| {
+        let mut s = jammed.clone();
+        let params = Protocol1Params {
+            stop_at_balance,
+            ..r.params
+        };
+        let out = relax(&mut s, &params, None).unwrap();
+        let mut g = vec![0.0; s.n() * s.coords_per_particle()];
+        (out, s.energy_grad(&mut g).unwrap())
+    };
+    let ((on, u_on), (off, u_off)) = (relaxed(true), relaxed(false));
+    assert!(on.jammed && off.jammed, "{on:?} {off:?}");
+    assert_eq!(on.reason, StopReason::ObjectiveTest);
+    assert!(!on.overshoot);
+    let delta = r.params.force_balance_tol;
+    assert!(on.balance < delta && off.balance < delta);
+    assert!(on.evaluations < off.evaluations, "{on:?} {off:?}");
+    assert!(u_on >= u_off, "{u_on:e} < {u_off:e}");
+}
+
+/// Parameters written before the preconditioner, the overshoot test and the stop at the jammed
+/// criterion existed read as the run they describe: none of them.
 #[test]
 fn older_protocol_parameters_read_without_the_newer_options() {
     let mut v = serde_json::to_value(Protocol1Params::default()).unwrap();
     let m = v.as_object_mut().unwrap();
-    assert!(m.remove("preconditioner").is_some() && m.remove("overshoot").is_some());
+    for key in ["preconditioner", "overshoot", "stop_at_balance"] {
+        assert!(m.remove(key).is_some(), "{key}");
+    }
     let p: Protocol1Params = serde_json::from_value(v).unwrap();
     assert_eq!(p.preconditioner, None);
     assert_eq!(p.overshoot, None);
+    assert!(!p.stop_at_balance);
     assert_eq!(p.delta_phi, Protocol1Params::default().delta_phi);
 }
 

@@ -7,7 +7,7 @@ use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
 use crate::protocol::compress::{protocol_lbfgs, protocol_lbfgs_memory, Progress, Protocol1Params};
-use crate::protocol::objective::OvershootTest;
+use crate::protocol::objective::BalanceTest;
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use anyhow::{bail, ensure, Context, Result};
@@ -117,12 +117,16 @@ pub struct PackArgs {
     /// Force balance at which the step that ends the fast phase counts as past onset: its state is
     /// dropped, so this changes a packing only where its verdict differs from the full
     /// minimisation's (README); 0 waits for --force-balance there too.
-    #[arg(long, default_value_t = OvershootTest::default().force_balance_tol)]
+    #[arg(long, default_value_t = BalanceTest::overshoot().force_balance_tol)]
     overshoot_balance: f64,
     /// Energy per particle above which --overshoot-balance applies; above --u-tol (unchecked
     /// with --overshoot-balance 0).
-    #[arg(long, default_value_t = OvershootTest::default().u_min)]
+    #[arg(long, default_value_t = BalanceTest::overshoot().u_min)]
     overshoot_u: f64,
+    /// Stop each minimisation at the first point where the jammed criterion holds (U/N > --u-tol,
+    /// force balance < --force-balance), rather than at the gradient tolerance that bounds it.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    stop_at_balance: bool,
 }
 
 /// The per-step CSV of `--log`, opened at the first step (a cached packing has none), written
@@ -303,10 +307,11 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             shift: args.precondition_shift,
             refresh: args.precondition_refresh,
         }),
-        overshoot: (args.overshoot_balance > 0.0).then_some(OvershootTest {
+        overshoot: (args.overshoot_balance > 0.0).then_some(BalanceTest {
             force_balance_tol: args.overshoot_balance,
             u_min: args.overshoot_u,
         }),
+        stop_at_balance: args.stop_at_balance,
         ..Protocol1Params::default()
     };
     let cache = Cache::new(&args.cache);

@@ -10,9 +10,25 @@
 //! packing with U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
+//! The jammed criterion is asked at every point the minimiser accepts (`stop_at_balance`,
+//! `BalanceTest` with (Δ, U_tol)), so a jammed minimisation ends at the first state that meets
+//! it. The minimiser's own gradient tolerance, an RMS bound that implies about Δ/2 (`relax`),
+//! stays as the backstop: alone it ran on past the criterion, ending at balances of 4–7e-5
+//! ((0.85, 0.7, 2) at N = 400, seeds 1–8, 2–6% of each packing's evaluations spent after the
+//! criterion first held). With the stop the packings are the same ones, a hair less converged,
+//! for fewer evaluations (N = 400, against the engine before):
+//! - (0.85, 0.7, 2), seeds 1–15: φ_J moved by at most 1.1e-10, N_c by at most one contact;
+//!   1.8% fewer evaluations in all, the median 25,804 → 24,309 (the bracket's path varies:
+//!   −9.5% to +6.6% by seed).
+//! - prolate w = 1.5, oblate w = 0.65, self-dual, superballs p = 1.5 and 0.75, seeds 1–5:
+//!   φ_J moved by at most 4e-10, z_J by at most one contact; 1.6–3.5% fewer by family.
+//! - spheres, seeds 1–30: their search meets or misses stalled states more readily, so 5 seeds
+//!   took other paths (one to a packing 3e-3 lower in φ_J). All 30 are still isostatic and
+//!   confirmed, φ_J 0.6334 ± 0.0023 against 0.6335 ± 0.0023, 2.4% fewer evaluations.
+//!
 //! Of the step that ends the fast phase only the verdict counts: its state is dropped for the
 //! last unjammed packing. Its minimisation therefore stops at the first state past onset by a
-//! looser test, U/N > 1e-5 with force balance below 1e-2 (`OvershootTest`), instead of going on
+//! looser test, U/N > 1e-5 with force balance below 1e-2 (`BalanceTest::overshoot`), instead of going on
 //! to Δ. The test is asked from the step's start point on (an affinely compressed unjammed
 //! packing, far from balance) at the points the minimiser reaches, and it changes nothing before
 //! it holds, so wherever both tests give the same verdict the packing is the same bits
@@ -76,7 +92,7 @@
 //! (`Jammed::branch_restarts`, at most `MAX_RESTARTS`, after which the closest jammed packing is
 //! returned and its U/N shows that the window was missed).
 
-use super::objective::{EnergyObjective, OvershootTest};
+use super::objective::{BalanceTest, EnergyObjective};
 use super::search::{s_target, Bracket, SearchMethod};
 use crate::contact::ContactError;
 use crate::energy::{force_balance, network, GaussNewtonParams, Network, System};
@@ -126,7 +142,13 @@ pub struct Protocol1Params {
     /// force balance Δ there too. Default: on, default settings. (Packing files written before
     /// it existed read as `None`, as they were computed.)
     #[serde(default)]
-    pub overshoot: Option<OvershootTest>,
+    pub overshoot: Option<BalanceTest>,
+    /// Each minimisation stops at the first point the minimiser accepts where the jammed
+    /// criterion itself holds (U/N > U_tol, force balance < Δ), instead of running on to the
+    /// gradient tolerance that bounds it (module docs). Default true. (Packing files written
+    /// before it existed read as false, as they were computed.)
+    #[serde(default)]
+    pub stop_at_balance: bool,
     /// Largest number of compression/decompression steps. Default 2000.
     pub max_steps: usize,
     /// Iterations per minimisation round. Default 20 000.
@@ -168,7 +190,8 @@ impl Default for Protocol1Params {
             minimizer: Method::Lbfgs(protocol_lbfgs(PROTOCOL_LBFGS_MEMORY)),
             confirm: Method::Fire(FireParams::default()),
             preconditioner: Some(GaussNewtonParams::default()),
-            overshoot: Some(OvershootTest::default()),
+            overshoot: Some(BalanceTest::overshoot()),
+            stop_at_balance: true,
             max_steps: 2000,
             max_iterations: 20_000,
             confirm_tol: 1e-3,
@@ -235,6 +258,8 @@ pub struct Relaxed {
     pub balance: f64,
     pub reason: StopReason,
     pub evaluations: usize,
+    /// Judged jammed by the overshoot test (balanced to its looser threshold only).
+    pub overshoot: bool,
 }
 
 /// What the protocol reports at every step (for progress bars and logs).
@@ -321,12 +346,13 @@ fn onset_network_by_count(net: &Network, dof: usize) -> bool {
 /// Minimises until unjammed (U/N < U_tol) or force-balanced. The gradient tolerance handed to
 /// the minimiser is derived from the current mean contact force, so it is re-derived and the run
 /// continued until the force balance itself holds; a run that stalls or fails its line search
-/// hands over to the second minimiser. With `overshoot`, a state that passes that test first is
-/// returned as jammed at once (the fast phase's verdict, module docs).
+/// hands over to the second minimiser. With `params.stop_at_balance` the minimiser stops at the
+/// first point where the jammed criterion holds, and with `overshoot` at the first where that
+/// test holds (the fast phase's verdict, module docs); either is returned as jammed at once.
 pub fn relax(
     system: &mut System,
     params: &Protocol1Params,
-    overshoot: Option<OvershootTest>,
+    overshoot: Option<BalanceTest>,
 ) -> Result<Relaxed, ProtocolError> {
     const ROUNDS: usize = 8;
     let n = system.n() as f64;
@@ -346,6 +372,7 @@ pub fn relax(
                 balance,
                 reason: last_reason,
                 evaluations,
+                overshoot: false,
             });
         }
         if round > 0 && balance < params.force_balance_tol {
@@ -355,6 +382,7 @@ pub fn relax(
                 balance,
                 reason: last_reason,
                 evaluations,
+                overshoot: false,
             });
         }
         if round == ROUNDS {
@@ -392,24 +420,27 @@ pub fn relax(
         // mean 3.5 s either way, medians 3.2 s preconditioned and 3.6–3.8 s plain, at 31k
         // against 51k evaluations), and the plain minimiser keeps their packings as they were.
         let preconditioner = params.preconditioner.filter(|_| !system.shape.is_sphere());
+        let jammed = params.stop_at_balance.then_some(BalanceTest {
+            force_balance_tol: params.force_balance_tol,
+            u_min: params.u_tol,
+        });
         let mut obj = EnergyObjective::new(system)
             .with_preconditioner(preconditioner)
-            .with_overshoot_test(overshoot);
+            .with_stop_tests(jammed, overshoot);
         let report = method.minimize(&mut obj, &stop);
         if let Some(e) = obj.failure.take() {
             return Err(e.into());
         }
         evaluations += report.evaluations;
         if report.reason == StopReason::ObjectiveTest {
-            let balance = obj
-                .overshoot_balance
-                .expect("the overshoot test records the balance it passed");
+            let verdict = obj.verdict.expect("a stop test records its verdict");
             return Ok(Relaxed {
                 u_per_particle: report.value / n,
                 jammed: true,
-                balance,
+                balance: verdict.balance,
                 reason: report.reason,
                 evaluations,
+                overshoot: verdict.overshoot,
             });
         }
         last_reason = report.reason;
@@ -498,10 +529,9 @@ pub fn jam(
         let mut net = None;
         // the overshoot test's verdict is balanced to 1e-2 only: the count certifies nothing
         // there, and the step is retreated from below in any case
-        let overshoot_verdict = r.reason == StopReason::ObjectiveTest;
         if r.jammed {
             let nw = network(system.n(), dof, system.last_contacts());
-            if !overshoot_verdict && !rigid_by_count(&nw, dof) {
+            if !r.overshoot && !rigid_by_count(&nw, dof) {
                 // unjammed in exact arithmetic, whatever its energy: a lower bound of onset
                 r.jammed = false;
                 r.u_per_particle = 0.0;

@@ -2,7 +2,8 @@
 //! kept (the first one) and reported as an infinite energy, so that the minimiser stops; the
 //! protocol then turns it into an error: it is never hidden. Optionally it preconditions L-BFGS
 //! with the Gauss–Newton Hessian of its current contacts (`energy::gauss_newton`), and it can
-//! end a minimisation early on the fast phase's overshoot test ([`OvershootTest`]).
+//! end a minimisation at the first point where a force-balance verdict holds ([`BalanceTest`]):
+//! the paper's jammed criterion, and the fast phase's looser overshoot test.
 
 use crate::contact::ContactError;
 use crate::energy::{force_balance, GaussNewton, GaussNewtonParams, System};
@@ -10,26 +11,38 @@ use crate::minimize::Objective;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// The fast phase's verdict on a step past onset, reached before full force balance: the
-/// minimisation stops once U/N > `u_min` and ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩ < `force_balance_tol`
-/// (Protocol 1's module docs: where and why it leaves the packing as it was).
+/// A jammed verdict: U/N > `u_min` and ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩ < `force_balance_tol`. With
+/// (Δ, U_tol) it is the paper's criterion (section 2.2); [`BalanceTest::overshoot`] is the fast
+/// phase's looser one (Protocol 1's module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct OvershootTest {
-    /// Force-balance threshold of the verdict (of use only above Δ). Dimensionless. Default
-    /// 1e-2 (Protocol 1's module docs: 3e-2 misjudged more steps).
+pub struct BalanceTest {
+    /// Force-balance threshold. Dimensionless.
     pub force_balance_tol: f64,
-    /// Energy per particle above which the verdict may be given (units of ε). Default 1e-5,
-    /// 10⁵ U_tol.
+    /// Energy per particle above which the verdict may be given (units of ε).
     pub u_min: f64,
 }
 
-impl Default for OvershootTest {
-    fn default() -> Self {
-        OvershootTest {
+impl BalanceTest {
+    /// The fast phase's verdict on a step past onset, reached before full force balance: 1e-2
+    /// (3e-2 misjudged more steps) above U/N = 1e-5 = 10⁵ U_tol.
+    pub const fn overshoot() -> Self {
+        BalanceTest {
             force_balance_tol: 1e-2,
             u_min: 1e-5,
         }
     }
+
+    fn holds(&self, u_per_particle: f64, balance: f64) -> bool {
+        u_per_particle > self.u_min && balance < self.force_balance_tol
+    }
+}
+
+/// Which test ended a minimisation, and the force balance there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Verdict {
+    pub balance: f64,
+    /// By the overshoot test (not the jammed one).
+    pub overshoot: bool,
 }
 
 /// Wraps a system; `failure` holds the first contact error met.
@@ -37,9 +50,10 @@ pub struct EnergyObjective<'a> {
     pub system: &'a mut System,
     pub failure: Option<ContactError>,
     preconditioner: Option<Preconditioner>,
-    overshoot: Option<OvershootTest>,
-    /// The force balance at which the overshoot test held, if it did.
-    pub overshoot_balance: Option<f64>,
+    jammed: Option<BalanceTest>,
+    overshoot: Option<BalanceTest>,
+    /// The test that stopped the minimisation, if one did.
+    pub verdict: Option<Verdict>,
 }
 
 /// The Gauss–Newton factor and when to rebuild it.
@@ -56,14 +70,21 @@ impl<'a> EnergyObjective<'a> {
             system,
             failure: None,
             preconditioner: None,
+            jammed: None,
             overshoot: None,
-            overshoot_balance: None,
+            verdict: None,
         }
     }
 
-    /// Stops the minimisation on `test` (`None`: never).
-    pub fn with_overshoot_test(mut self, test: Option<OvershootTest>) -> Self {
-        self.overshoot = test;
+    /// Stops the minimisation at the first point where `jammed` or `overshoot` holds (`None`:
+    /// never), `jammed` asked first.
+    pub fn with_stop_tests(
+        mut self,
+        jammed: Option<BalanceTest>,
+        overshoot: Option<BalanceTest>,
+    ) -> Self {
+        self.jammed = jammed;
+        self.overshoot = overshoot;
         self
     }
 
@@ -124,22 +145,21 @@ impl Objective for EnergyObjective<'_> {
         f.solve_in_place(v);
         true
     }
-    /// The overshoot test, on the contacts of the evaluation just made (the minimiser's
-    /// contract for `stop_here`).
+    /// The stop tests, on the contacts of the evaluation just made (the minimiser's contract
+    /// for `stop_here`). The balance is computed only above the lower of their energies.
     fn stop_here(&mut self, value: f64, grad: &[f64]) -> bool {
-        let Some(test) = self.overshoot else {
-            return false;
-        };
-        if value / self.system.n() as f64 <= test.u_min {
+        let tests = [(self.jammed, false), (self.overshoot, true)];
+        let u = value / self.system.n() as f64;
+        if !tests.iter().any(|(t, _)| t.is_some_and(|t| u > t.u_min)) {
             return false;
         }
         let k = self.system.coords_per_particle();
         let balance = force_balance(grad, k, self.system.last_contacts());
-        let stop = balance < test.force_balance_tol;
-        if stop {
-            self.overshoot_balance = Some(balance);
-        }
-        stop
+        self.verdict = tests.iter().find_map(|&(t, overshoot)| {
+            t.filter(|t| t.holds(u, balance))
+                .map(|_| Verdict { balance, overshoot })
+        });
+        self.verdict.is_some()
     }
     fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
         match self.system.energy_grad(grad) {
