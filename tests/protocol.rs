@@ -1,6 +1,7 @@
 //! Protocol 1 at small N (fast): isostatic spheres, determinism across thread counts, the packing
 //! file round trip, and the cache (hit, invalidation, corrupt entry, resume).
 
+use superjam::energy::force_balance;
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
 use superjam::minimize::StopReason;
@@ -198,10 +199,13 @@ fn the_overshoot_test_keeps_packings_whose_verdict_it_shares() {
     }
 }
 
-/// With `stop_at_balance` a jammed minimisation ends at the first point L-BFGS accepts where the
-/// paper's criterion holds (U/N > U_tol, force balance < Δ), not at the gradient tolerance that
-/// bounds it: on the same path (L-BFGS lowers the energy at every accepted point, and the test
-/// changes no state), so earlier, at an energy no lower, and balanced to Δ.
+/// With `stop_at_balance` a jammed minimisation ends at the first point after its start that
+/// L-BFGS accepts where the paper's criterion holds (U/N > U_tol, force balance < Δ), not at the
+/// gradient tolerance that bounds it. It is the same path cut short (the test changes no state),
+/// so it ends earlier, balanced to Δ at the state it leaves (recomputed), at an energy no lower
+/// than the full run's: L-BFGS's accepted points descend, up to the 1e-12 relative rise that its
+/// approximate Wolfe test admits per step (below 1e-9 over the run's ~100 steps). Spheres are not
+/// tested this way: their packings are the same bits either way.
 #[test]
 fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
     let shape = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap();
@@ -219,17 +223,36 @@ fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
             ..r.params
         };
         let out = relax(&mut s, &params, None).unwrap();
-        let mut g = vec![0.0; s.n() * s.coords_per_particle()];
-        (out, s.energy_grad(&mut g).unwrap())
+        let k = s.coords_per_particle();
+        let mut g = vec![0.0; s.n() * k];
+        let u = s.energy_grad(&mut g).unwrap();
+        (out, u, force_balance(&g, k, s.last_contacts()))
     };
-    let ((on, u_on), (off, u_off)) = (relaxed(true), relaxed(false));
+    let ((on, u_on, b_on), (off, u_off, _)) = (relaxed(true), relaxed(false));
     assert!(on.jammed && off.jammed, "{on:?} {off:?}");
     assert_eq!(on.reason, StopReason::ObjectiveTest);
     assert!(!on.overshoot);
+    // the re-evaluation solves the contacts again from their last solutions, which moves the
+    // forces by ~1e-12 relative and the net forces (~Δ of them) by ~1e-8
+    assert!(
+        (on.balance - b_on).abs() <= 1e-6 * b_on,
+        "{} vs {b_on}",
+        on.balance
+    );
     let delta = r.params.force_balance_tol;
     assert!(on.balance < delta && off.balance < delta);
     assert!(on.evaluations < off.evaluations, "{on:?} {off:?}");
-    assert!(u_on >= u_off, "{u_on:e} < {u_off:e}");
+    assert!(u_on >= u_off * (1.0 - 1e-9), "{u_on:e} < {u_off:e}");
+
+    let sph = req(sphere(), 32, 7);
+    let mut off = sph.clone();
+    off.params.stop_at_balance = false;
+    let (a, b) = (pack(&sph, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
+    assert_eq!(a.particles, b.particles);
+    assert_eq!(
+        a.summary.unwrap().energy_evaluations,
+        b.summary.unwrap().energy_evaluations
+    );
 }
 
 /// Parameters written before the preconditioner, the overshoot test and the stop at the jammed

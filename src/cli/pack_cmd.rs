@@ -125,6 +125,7 @@ pub struct PackArgs {
     overshoot_u: f64,
     /// Stop each minimisation at the first point where the jammed criterion holds (U/N > --u-tol,
     /// force balance < --force-balance), rather than at the gradient tolerance that bounds it.
+    /// Not for spheres.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     stop_at_balance: bool,
 }

@@ -10,21 +10,29 @@
 //! packing with U_tol < U/N < 2 U_tol. Far from jamming the step is larger (`fast_delta_phi`) until the first
 //! jammed state, whereupon the protocol returns to the last unjammed packing and continues with Δφ.
 //!
-//! The jammed criterion is asked at every point the minimiser accepts (`stop_at_balance`,
-//! `BalanceTest` with (Δ, U_tol)), so a jammed minimisation ends at the first state that meets
-//! it. The minimiser's own gradient tolerance, an RMS bound that implies about Δ/2 (`relax`),
-//! stays as the backstop: alone it ran on past the criterion, ending at balances of 4–7e-5
-//! ((0.85, 0.7, 2) at N = 400, seeds 1–8, 2–6% of each packing's evaluations spent after the
-//! criterion first held). With the stop the packings are the same ones, a hair less converged,
-//! for fewer evaluations (N = 400, against the engine before):
+//! The jammed criterion is asked at every point the minimiser accepts after its start
+//! (`stop_at_balance`, `BalanceTest` with (Δ, U_tol), or `onset_u_tol` in the sphere onset
+//! descent), so a jammed minimisation ends at the first state that meets it. The minimiser's own
+//! gradient tolerance, an RMS bound that implies about Δ/2 (`relax`), stays as the backstop: alone
+//! it ran on past the criterion, ending at balances of 4–7e-5 ((0.85, 0.7, 2) at N = 400, seeds
+//! 1–8: 2–6% of each packing's evaluations came after the criterion first held). The test costs
+//! one pass over the contacts per accepted point. With it the non-sphere packings at N = 400 are
+//! the same packings, less converged within Δ (against the engine before):
 //! - (0.85, 0.7, 2), seeds 1–15: φ_J moved by at most 1.1e-10, N_c by at most one contact;
 //!   1.8% fewer evaluations in all, the median 25,804 → 24,309 (the bracket's path varies:
 //!   −9.5% to +6.6% by seed).
 //! - prolate w = 1.5, oblate w = 0.65, self-dual, superballs p = 1.5 and 0.75, seeds 1–5:
-//!   φ_J moved by at most 4e-10, z_J by at most one contact; 1.6–3.5% fewer by family.
-//! - spheres, seeds 1–30: their search meets or misses stalled states more readily, so 5 seeds
-//!   took other paths (one to a packing 3e-3 lower in φ_J). All 30 are still isostatic and
-//!   confirmed, φ_J 0.6334 ± 0.0023 against 0.6335 ± 0.0023, 2.4% fewer evaluations.
+//!   φ_J moved by at most 4e-10, N_c by at most one contact; 1.6–3.5% fewer evaluations by
+//!   family.
+//! - The quick tables (N = 128, 62 non-sphere packings): 60 moved by less than 1e-6 in φ_J; 2
+//!   took other paths (prolate w = 1.5 seed 2020, 0.7032 → 0.7091; oblate w = 0.5 seed 2020,
+//!   0.6927 → 0.6926); 2.9% fewer evaluations.
+//!
+//! Spheres are not tested this way. Their count certificates (below) judge the contact network
+//! of the state a minimisation ends at, and on states balanced only to Δ the search met and
+//! missed stalled states differently: 5 of 30 seeds at N = 400 took other paths, one to a
+//! packing 3e-3 lower in φ_J, for 2.4% fewer evaluations (all 30 still isostatic). Spheres meet
+//! their time without it, so they keep their packings.
 //!
 //! Of the step that ends the fast phase only the verdict counts: its state is dropped for the
 //! last unjammed packing. Its minimisation therefore stops at the first state past onset by a
@@ -32,7 +40,7 @@
 //! to Δ. The test is asked from the step's start point on (an affinely compressed unjammed
 //! packing, far from balance) at the points the minimiser reaches, and it changes nothing before
 //! it holds, so wherever both tests give the same verdict the packing is the same bits
-//! (`tests/protocol.rs`), for fewer evaluations:
+//! (`tests/protocol.rs`), for fewer evaluations (measured before the stop at the criterion):
 //! - (0.85, 0.7, 2) at N = 400, seeds 1–15: all 15 identical, 4.1% fewer evaluations (0 to
 //!   2,900 per seed; their unjammed fast steps' lowest balance at U/N > 1e-5 was 0.09, sampled
 //!   every tenth evaluation).
@@ -143,10 +151,10 @@ pub struct Protocol1Params {
     /// it existed read as `None`, as they were computed.)
     #[serde(default)]
     pub overshoot: Option<BalanceTest>,
-    /// Each minimisation stops at the first point the minimiser accepts where the jammed
-    /// criterion itself holds (U/N > U_tol, force balance < Δ), instead of running on to the
-    /// gradient tolerance that bounds it (module docs). Default true. (Packing files written
-    /// before it existed read as false, as they were computed.)
+    /// Each minimisation stops at the first point the minimiser accepts, after its start, where
+    /// the jammed criterion itself holds (U/N > U_tol, force balance < Δ), instead of running on
+    /// to the gradient tolerance that bounds it (module docs). Not for spheres. Default true.
+    /// (Packing files written before it existed read as false, as they were computed.)
     #[serde(default)]
     pub stop_at_balance: bool,
     /// Largest number of compression/decompression steps. Default 2000.
@@ -346,9 +354,10 @@ fn onset_network_by_count(net: &Network, dof: usize) -> bool {
 /// Minimises until unjammed (U/N < U_tol) or force-balanced. The gradient tolerance handed to
 /// the minimiser is derived from the current mean contact force, so it is re-derived and the run
 /// continued until the force balance itself holds; a run that stalls or fails its line search
-/// hands over to the second minimiser. With `params.stop_at_balance` the minimiser stops at the
-/// first point where the jammed criterion holds, and with `overshoot` at the first where that
-/// test holds (the fast phase's verdict, module docs); either is returned as jammed at once.
+/// hands over to the second minimiser. With `params.stop_at_balance` (not for spheres) the
+/// minimiser stops at the first point after its start where the jammed criterion holds, and with
+/// `overshoot` at the first where that test holds (the fast phase's verdict, module docs); either
+/// is returned as jammed at once.
 pub fn relax(
     system: &mut System,
     params: &Protocol1Params,
@@ -361,6 +370,11 @@ pub fn relax(
     let mut evaluations = 0;
     let mut last_reason = StopReason::MaxIterations;
     let mut use_second = false;
+    // the jammed criterion at the points the minimiser accepts (not for spheres: module docs)
+    let criterion = (params.stop_at_balance && !system.shape.is_sphere()).then_some(BalanceTest {
+        force_balance_tol: params.force_balance_tol,
+        u_min: params.u_tol,
+    });
     for round in 0..=ROUNDS {
         let u = system.energy_grad(&mut grad)?;
         let contacts = system.last_contacts();
@@ -420,13 +434,9 @@ pub fn relax(
         // mean 3.5 s either way, medians 3.2 s preconditioned and 3.6–3.8 s plain, at 31k
         // against 51k evaluations), and the plain minimiser keeps their packings as they were.
         let preconditioner = params.preconditioner.filter(|_| !system.shape.is_sphere());
-        let jammed = params.stop_at_balance.then_some(BalanceTest {
-            force_balance_tol: params.force_balance_tol,
-            u_min: params.u_tol,
-        });
         let mut obj = EnergyObjective::new(system)
             .with_preconditioner(preconditioner)
-            .with_stop_tests(jammed, overshoot);
+            .with_stop_tests(criterion, overshoot);
         let report = method.minimize(&mut obj, &stop);
         if let Some(e) = obj.failure.take() {
             return Err(e.into());

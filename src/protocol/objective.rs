@@ -38,7 +38,7 @@ impl BalanceTest {
 }
 
 /// Which test ended a minimisation, and the force balance there.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug)]
 pub struct Verdict {
     pub balance: f64,
     /// By the overshoot test (not the jammed one).
@@ -50,8 +50,10 @@ pub struct EnergyObjective<'a> {
     pub system: &'a mut System,
     pub failure: Option<ContactError>,
     preconditioner: Option<Preconditioner>,
-    jammed: Option<BalanceTest>,
+    criterion: Option<BalanceTest>,
     overshoot: Option<BalanceTest>,
+    /// `stop_here` has been asked (at the start point) already.
+    asked: bool,
     /// The test that stopped the minimisation, if one did.
     pub verdict: Option<Verdict>,
 }
@@ -70,20 +72,22 @@ impl<'a> EnergyObjective<'a> {
             system,
             failure: None,
             preconditioner: None,
-            jammed: None,
+            criterion: None,
             overshoot: None,
+            asked: false,
             verdict: None,
         }
     }
 
-    /// Stops the minimisation at the first point where `jammed` or `overshoot` holds (`None`:
-    /// never), `jammed` asked first.
+    /// Stops the minimisation at the first point after its start where the jammed `criterion`
+    /// holds, or at the first point where `overshoot` does (`None`: never); the criterion is
+    /// asked first.
     pub fn with_stop_tests(
         mut self,
-        jammed: Option<BalanceTest>,
+        criterion: Option<BalanceTest>,
         overshoot: Option<BalanceTest>,
     ) -> Self {
-        self.jammed = jammed;
+        self.criterion = criterion;
         self.overshoot = overshoot;
         self
     }
@@ -146,19 +150,33 @@ impl Objective for EnergyObjective<'_> {
         true
     }
     /// The stop tests, on the contacts of the evaluation just made (the minimiser's contract
-    /// for `stop_here`). The balance is computed only above the lower of their energies.
+    /// for `stop_here`), the criterion first. The criterion is not asked at the start point:
+    /// `relax` judges the state a round starts from itself, and not before it has minimised.
+    /// The balance (one pass over the contacts) is computed only above a test's energy.
     fn stop_here(&mut self, value: f64, grad: &[f64]) -> bool {
-        let tests = [(self.jammed, false), (self.overshoot, true)];
+        let criterion = self.criterion.filter(|_| self.asked);
+        self.asked = true;
         let u = value / self.system.n() as f64;
-        if !tests.iter().any(|(t, _)| t.is_some_and(|t| u > t.u_min)) {
+        let above = |t: Option<BalanceTest>| t.is_some_and(|t| u > t.u_min);
+        if !above(criterion) && !above(self.overshoot) {
             return false;
         }
         let k = self.system.coords_per_particle();
         let balance = force_balance(grad, k, self.system.last_contacts());
-        self.verdict = tests.iter().find_map(|&(t, overshoot)| {
-            t.filter(|t| t.holds(u, balance))
-                .map(|_| Verdict { balance, overshoot })
-        });
+        let holds = |t: Option<BalanceTest>| t.is_some_and(|t| t.holds(u, balance));
+        self.verdict = if holds(criterion) {
+            Some(Verdict {
+                balance,
+                overshoot: false,
+            })
+        } else if holds(self.overshoot) {
+            Some(Verdict {
+                balance,
+                overshoot: true,
+            })
+        } else {
+            None
+        };
         self.verdict.is_some()
     }
     fn value_grad(&mut self, grad: &mut [f64]) -> f64 {
