@@ -449,6 +449,7 @@ fn pack_writes_files_and_prints_the_summary() {
         &["--overshoot-balance", "NaN"],
         &["--overshoot-u", "1e-12"],
         &["--stop-at-balance", "maybe"],
+        &["--walk-predictor", "yes"],
     ] {
         let (o, _, stderr) = run(bad);
         assert!(!o.status.success(), "{bad:?} accepted");

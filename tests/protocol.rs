@@ -255,19 +255,62 @@ fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
     );
 }
 
-/// Parameters written before the preconditioner, the overshoot test and the stop at the jammed
-/// criterion existed read as the run they describe: none of them.
+/// With `walk_predictor` each Δφ step of the walk to onset starts from the extrapolation of the
+/// two packings before it: another path (on some seed of three), still to a confirmed jammed
+/// packing in the U_tol window. It is on by default for p < 1 only.
+#[test]
+fn the_walk_predictor_changes_the_walk_and_is_on_for_p_below_one() {
+    for (p, on) in [(1.0, false), (1.5, false), (0.85, true)] {
+        let shape = Shape::new(p, [0.8, 1.0, 1.25]).unwrap();
+        assert_eq!(
+            Protocol1Params::for_shape(&shape).walk_predictor,
+            on,
+            "p = {p}"
+        );
+    }
+    assert!(!Protocol1Params::for_shape(&Shape::sphere(1.0).unwrap()).walk_predictor);
+    assert!(!Protocol1Params::default().walk_predictor);
+    let shape = Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap();
+    let mut changed = 0;
+    for seed in 1..=3 {
+        let on = req(shape.spec(), 24, seed);
+        assert!(on.params.walk_predictor, "on for p < 1");
+        let mut off = on.clone();
+        off.params.walk_predictor = false;
+        let (a, b) = (pack(&on, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
+        for p in [&a, &b] {
+            let s = p.summary.as_ref().unwrap();
+            assert!(s.confirmed, "seed {seed}: {s:?}");
+            assert!(
+                s.u_per_particle > 1e-10 && s.u_per_particle < 2e-10,
+                "seed {seed}: U/N = {:e}",
+                s.u_per_particle
+            );
+        }
+        changed += usize::from(a.particles != b.particles);
+    }
+    assert!(changed > 0, "the predictor changed no walk");
+}
+
+/// Parameters written before the preconditioner, the overshoot test, the stop at the jammed
+/// criterion and the walk's predictor existed read as the run they describe: none of them.
 #[test]
 fn older_protocol_parameters_read_without_the_newer_options() {
     let mut v = serde_json::to_value(Protocol1Params::default()).unwrap();
     let m = v.as_object_mut().unwrap();
-    for key in ["preconditioner", "overshoot", "stop_at_balance"] {
+    for key in [
+        "preconditioner",
+        "overshoot",
+        "stop_at_balance",
+        "walk_predictor",
+    ] {
         assert!(m.remove(key).is_some(), "{key}");
     }
     let p: Protocol1Params = serde_json::from_value(v).unwrap();
     assert_eq!(p.preconditioner, None);
     assert_eq!(p.overshoot, None);
     assert!(!p.stop_at_balance);
+    assert!(!p.walk_predictor);
     assert_eq!(p.delta_phi, Protocol1Params::default().delta_phi);
 }
 

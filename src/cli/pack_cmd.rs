@@ -6,7 +6,9 @@ use crate::energy::GaussNewtonParams;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
-use crate::protocol::compress::{protocol_lbfgs, protocol_lbfgs_memory, Progress, Protocol1Params};
+use crate::protocol::compress::{
+    protocol_lbfgs, protocol_lbfgs_memory, walk_predictor_pays, Progress, Protocol1Params,
+};
 use crate::protocol::objective::BalanceTest;
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
@@ -128,6 +130,11 @@ pub struct PackArgs {
     /// Not for spheres.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     stop_at_balance: bool,
+    /// Start each --delta-phi step of the walk to onset from the extrapolation of the two
+    /// packings before it, rather than from an affine compression of the last one. Default:
+    /// true for p < 1, false otherwise (`walk_predictor_pays`).
+    #[arg(long, action = clap::ArgAction::Set)]
+    walk_predictor: Option<bool>,
 }
 
 /// The per-step CSV of `--log`, opened at the first step (a cached packing has none), written
@@ -313,6 +320,9 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             u_min: args.overshoot_u,
         }),
         stop_at_balance: args.stop_at_balance,
+        walk_predictor: args
+            .walk_predictor
+            .unwrap_or_else(|| walk_predictor_pays(&shape)),
         ..Protocol1Params::default()
     };
     let cache = Cache::new(&args.cache);

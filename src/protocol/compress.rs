@@ -56,6 +56,30 @@
 //! A misjudged step thus changes the packing the way another seed would: the paper's steps start
 //! earlier, and the protocol still ends on the first jammed packing of its Δφ walk.
 //!
+//! For p < 1 each Δφ step of the walk (after the fast phase, before the bracket) starts from a
+//! predictor along the compression path (`walk_predictor`, [`walk_predictor_pays`]): the
+//! configuration extrapolated from the two unjammed packings before the step (`System::towards`
+//! at t = 2: centres in box-scaled coordinates, orientations along the geodesic), rescaled to
+//! the new box, instead of the affine compression of the last one. Both discretise the same
+//! quasistatic path; the predictor carries the last step's non-affine relaxation over. Near onset
+//! a p < 1 minimisation spends most of its evaluations crawling past near-balanced states
+//! (plateaus of U/N at force balance ~1e-2, left along soft directions), and the crawl repeats
+//! from step to step. Against the affine start, at N = 400 (energy evaluations, which are
+//! deterministic; geometric mean of the per-seed ratios ± its standard error in the log; φ_J
+//! paired by seed; a seed without a walk keeps its packing):
+//! - (0.85, 0.7, 2), seeds 1–15: ×0.83 ± 0.07, the median 24,309 → 20,741; φ_J 0.7019 ± 0.0014 →
+//!   0.7017 ± 0.0012 (paired −0.0002 ± 0.0002), z_J 11.532 → 11.529.
+//! - Superballs p = 0.75, seeds 1–15: ×0.94 ± 0.13 (the sum ×0.84); φ_J +0.0005 ± 0.0005.
+//!   Superballs p = 0.85, seeds 1–10: ×0.88 ± 0.04; φ_J −0.0003 ± 0.0002. But p = 0.75 with axes
+//!   (0.8, 1, 1.25), seeds 1–10: ×1.13 ± 0.09; φ_J +0.0004 ± 0.0002.
+//! - Ellipsoids, seeds 1–15: prolate w = 1.5 ×1.09 ± 0.08 (φ_J +0.0010 ± 0.0005), oblate
+//!   w = 0.65 ×1.15 ± 0.09 (+0.0013 ± 0.0005), self-dual ×1.12 ± 0.08 (+0.0005 ± 0.0004);
+//!   superballs p = 1.5 ×0.99 ± 0.07; spheres (seeds 1–30) ×1.06 ± 0.07, all isostatic.
+//!
+//! So the predictor is on for p < 1 only, where it saves work; for ellipsoids it costs more and
+//! moves φ_J by about half the seed scatter. Every φ_J shift above is below the seed scatter
+//! (0.001–0.003) and the paper's resolution.
+//!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
 //! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). For
 //! spheres the search therefore continues to a second, much smaller target `onset_u_tol`
@@ -157,6 +181,13 @@ pub struct Protocol1Params {
     /// (Packing files written before it existed read as false, as they were computed.)
     #[serde(default)]
     pub stop_at_balance: bool,
+    /// Each Δφ step of the walk to onset starts from the extrapolation of the two unjammed
+    /// packings before it (a predictor along the compression path), not from an affine
+    /// rescaling of the last one (module docs). Default false, the paper's affine start;
+    /// [`Protocol1Params::for_shape`] turns it on for p < 1 ([`walk_predictor_pays`]). (Packing
+    /// files written before it existed read as false, as they were computed.)
+    #[serde(default)]
+    pub walk_predictor: bool,
     /// Largest number of compression/decompression steps. Default 2000.
     pub max_steps: usize,
     /// Iterations per minimisation round. Default 20 000.
@@ -168,7 +199,8 @@ pub struct Protocol1Params {
 
 impl Protocol1Params {
     /// The defaults for `shape`: as [`Protocol1Params::default`], with the L-BFGS memory of
-    /// [`protocol_lbfgs_memory`] in both minimiser slots.
+    /// [`protocol_lbfgs_memory`] in both minimiser slots and the walk's predictor where it
+    /// pays ([`walk_predictor_pays`]).
     pub fn for_shape(shape: &Shape) -> Protocol1Params {
         let memory = protocol_lbfgs_memory(shape);
         let d = Protocol1Params::default();
@@ -179,6 +211,7 @@ impl Protocol1Params {
         Protocol1Params {
             minimizer: with_memory(d.minimizer),
             confirm: with_memory(d.confirm),
+            walk_predictor: walk_predictor_pays(shape),
             ..d
         }
     }
@@ -200,6 +233,7 @@ impl Default for Protocol1Params {
             preconditioner: Some(GaussNewtonParams::default()),
             overshoot: Some(BalanceTest::overshoot()),
             stop_at_balance: true,
+            walk_predictor: false,
             max_steps: 2000,
             max_iterations: 20_000,
             confirm_tol: 1e-3,
@@ -230,6 +264,14 @@ pub fn protocol_lbfgs_memory(shape: &Shape) -> usize {
     } else {
         PROTOCOL_LBFGS_MEMORY
     }
+}
+
+/// Whether the walk's predictor (`Protocol1Params::walk_predictor`) saves work for `shape`: for
+/// p < 1, whose sharp tips and edges make the minimisations near onset crawl along the soft
+/// directions that the previous step's relaxation already found; not for ellipsoids and p > 1,
+/// where it costs more than it saves (module docs).
+pub fn walk_predictor_pays(shape: &Shape) -> bool {
+    shape.p() < 1.0
 }
 
 /// The protocol's L-BFGS settings with `memory` pairs.
@@ -313,7 +355,10 @@ pub struct Jammed {
     /// The confirming minimiser found no lower energy and a balanced state.
     pub confirmed: bool,
     pub steps: usize,
+    /// Every energy evaluation of the run, the confirmation's included.
     pub energy_evaluations: u64,
+    /// Of those, the confirming minimiser's.
+    pub confirm_evaluations: u64,
     /// Force-balanced sphere states with N_c < N_c^iso met on the way, treated as unjammed.
     pub rejected_hypostatic: usize,
     /// Searches started again because the bracket closed on a jammed end outside the window.
@@ -599,10 +644,15 @@ pub fn jam(
         let s = r.u_per_particle.sqrt();
         let b = match bracket.as_mut() {
             None if !r.jammed => {
-                last_unjammed = system.clone();
+                let before = std::mem::replace(&mut last_unjammed, system.clone());
                 last_unjammed_u = r.u_per_particle;
                 phi += step;
                 set_phi(&mut system, phi);
+                // the walk's last two packings, one Δφ step apart: extrapolate (module docs)
+                let (a, c) = (before.phi(), last_unjammed.phi());
+                if params.walk_predictor && !fast && ((c - a) - step).abs() < 1e-9 * step {
+                    start_predicted(&mut system, &before, &last_unjammed, (phi - a) / (c - a));
+                }
                 continue;
             }
             None => bracket.insert(Bracket::new(
@@ -652,11 +702,7 @@ pub fn jam(
         set_phi(&mut system, phi);
         if let Some((a, c, t)) = b.predictor(phi) {
             // start from the branch's extrapolation, not an affine rescaling (module docs)
-            if let Ok(mut start) = a.towards(c, t) {
-                if start.rescale_box(system.pbc.length()).is_ok() {
-                    restore(&mut system, start);
-                }
-            }
+            start_predicted(&mut system, a, c, t);
         }
     }
     Err(ProtocolError::TooManySteps(params.max_steps))
@@ -668,6 +714,18 @@ fn compress_from(system: &mut System, from: &System, dphi: f64) -> f64 {
     let phi = system.phi() + dphi;
     set_phi(system, phi);
     phi
+}
+
+/// Starts the next minimisation of `system` (its box already set) from the configuration a
+/// fraction `t` of the way from packing `a` to packing `c` (`System::towards`, t > 1
+/// extrapolates) rescaled to that box; keeps `system` as it is if the prediction has no valid
+/// box.
+fn start_predicted(system: &mut System, a: &System, c: &System, t: f64) {
+    if let Ok(mut start) = a.towards(c, t) {
+        if start.rescale_box(system.pbc.length()).is_ok() {
+            restore(system, start);
+        }
+    }
 }
 
 /// Replaces the configuration by `from`'s, keeping the work counters.
@@ -703,6 +761,8 @@ fn finish(
     if let Some(e) = obj.failure.take() {
         return Err(e.into());
     }
+    // the confirmation's evaluations count with the others (the wall time includes them too)
+    let confirm_evaluations = probe.counters.evaluations - system.counters.evaluations;
     let u1 = report.value;
     let confirmed = u1 >= u0 * (1.0 - params.confirm_tol) && u1 / n > params.onset_u_tol;
     let net = network(system.n(), system.shape.dof(), contacts);
@@ -716,7 +776,8 @@ fn finish(
         network: net,
         confirmed,
         steps,
-        energy_evaluations: system.counters.evaluations - start_evals,
+        energy_evaluations: system.counters.evaluations - start_evals + confirm_evaluations,
+        confirm_evaluations,
         rejected_hypostatic: tally.rejected_hypostatic,
         branch_restarts: tally.branch_restarts,
         fast_retreats: tally.fast_retreats,

@@ -52,6 +52,7 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
     extra.insert("n_contacts_all".into(), j.network.n_contacts_all.into());
     extra.insert("force_balance".into(), j.force_balance.into());
     extra.insert("compression_steps".into(), j.steps.into());
+    extra.insert("confirm_evaluations".into(), j.confirm_evaluations.into());
     extra.insert("rejected_hypostatic".into(), j.rejected_hypostatic.into());
     extra.insert("branch_restarts".into(), j.branch_restarts.into());
     extra.insert("fast_retreats".into(), j.fast_retreats.into());
