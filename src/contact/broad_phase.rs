@@ -164,9 +164,10 @@ impl NeighborList {
         };
         if 2 * m + 1 >= ncell && cutoff < 0.5 * l {
             // The search would visit every cell from every particle (a small box: N = 400
-            // elongated particles), and a pair has at most one image in range, the nearest one:
-            // every pair i < j is tested directly at that image, which is the cell search's
-            // (the same t, so the same list) without its cell walk.
+            // elongated particles), and a pair has at most one image in range, the nearest one
+            // (cutoff < l/2), which the cell search also tests: every pair i < j is tested
+            // directly at that image (the same t, so the same list) without the cell walk. The
+            // cell search's other images of a pair, and its self-images, are out of range.
             let nearest = |d: f64| -> i8 { (d > 0.5 * l) as i8 - (d < -0.5 * l) as i8 };
             // a prefilter on the nearest-image distance, with a margin far above its rounding,
             // before the exact test of `consider`
@@ -178,7 +179,9 @@ impl NeighborList {
                         let v = v.abs();
                         v.min(l - v)
                     });
-                    if a.norm_squared() <= reach2 {
+                    // (a non-finite centre goes on to `consider`, as in the cell search)
+                    let r2 = a.norm_squared();
+                    if r2 <= reach2 || r2.is_nan() {
                         consider(i, j, [nearest(d.x), nearest(d.y), nearest(d.z)]);
                     }
                 }
@@ -198,8 +201,9 @@ impl NeighborList {
                             let c = [ci[0] + dx, ci[1] + dy, ci[2] + dz];
                             let cw = c.map(|v| v.rem_euclid(ncell));
                             let shift = [0, 1, 2].map(|a| c[a].div_euclid(ncell) as i8);
-                            let cell = (cw[0] as usize * nc + cw[1] as usize) * nc + cw[2] as usize;
-                            for &j in &heads[cell] {
+                            let index =
+                                (cw[0] as usize * nc + cw[1] as usize) * nc + cw[2] as usize;
+                            for &j in &heads[index] {
                                 let j = j as usize;
                                 // each interaction once: i < j, or a self-image with a positive
                                 // shift
@@ -263,7 +267,8 @@ mod tests {
 
     /// The list is exactly the pairs whose nearest-image centres are within the cutoff and
     /// whose inflated boxes overlap, found by brute force over all pairs and images: in a box
-    /// of about three cutoffs (the direct pair loop) and of six (the cell search), with centres
+    /// of 2.5 and 3.2 cutoffs (the direct pair loop; the cell search would test two images of each
+    /// pair in the first, one in the second) and of 6.3 (the cell search), with centres
     /// left unwrapped by up to a box length (their shifts refer to the centres as given).
     #[test]
     fn list_is_the_brute_force_list_by_either_search() {
@@ -271,7 +276,11 @@ mod tests {
         let shape = Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap();
         let skin = 0.21;
         let cutoff = 2.0 * shape.bounding_radius() + skin;
-        for (length, n) in [(3.2 * cutoff, 300), (6.3 * cutoff, 700)] {
+        for (length, n) in [
+            (2.5 * cutoff, 150),
+            (3.2 * cutoff, 300),
+            (6.3 * cutoff, 700),
+        ] {
             let pbc = PeriodicBox::new(length).unwrap();
             let centers: Vec<Vector3<f64>> = (0..n)
                 .map(|_| Vector3::from_fn(|_, _| (rng.random::<f64>() * 3.0 - 1.0) * length))

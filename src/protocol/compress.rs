@@ -56,8 +56,8 @@
 //! A misjudged step thus changes the packing the way another seed would: the paper's steps start
 //! earlier, and the protocol still ends on the first jammed packing of its Δφ walk.
 //!
-//! For p < 1 each Δφ step of the walk (after the fast phase, before the bracket) starts from a
-//! predictor along the compression path (`walk_predictor`, [`walk_predictor_pays`]): the
+//! For p < 1 each Δφ step of the walk (after the fast phase, or from the second step on without
+//! one; before the bracket) starts from a predictor along the compression path (`walk_predictor`, [`walk_predictor_pays`]): the
 //! configuration extrapolated from the two unjammed packings before the step (`System::towards`
 //! at t = 2: centres in box-scaled coordinates, orientations along the geodesic), rescaled to
 //! the new box, instead of the affine compression of the last one. Both discretise the same
@@ -67,7 +67,8 @@
 //! from step to step. Against the affine start, at N = 400 (energy evaluations, which are
 //! deterministic; geometric mean of the per-seed ratios ± its standard error in the log; φ_J
 //! paired by seed; a seed without a walk keeps its packing):
-//! - (0.85, 0.7, 2), seeds 1–15: ×0.83 ± 0.07, the median 24,309 → 20,741; φ_J 0.7019 ± 0.0014 →
+//! - (0.85, 0.7, 2), seeds 1–15: ×0.83 ± 0.07, the median 24,309 → 20,741 (both without the
+//!   confirmation's evaluations, which the summaries now count); φ_J 0.7019 ± 0.0014 →
 //!   0.7017 ± 0.0012 (paired −0.0002 ± 0.0002), z_J 11.532 → 11.529.
 //! - Superballs p = 0.75, seeds 1–15: ×0.94 ± 0.13 (the sum ×0.84); φ_J +0.0005 ± 0.0005.
 //!   Superballs p = 0.85, seeds 1–10: ×0.88 ± 0.04; φ_J −0.0003 ± 0.0002. But p = 0.75 with axes
@@ -76,9 +77,10 @@
 //!   w = 0.65 ×1.15 ± 0.09 (+0.0013 ± 0.0005), self-dual ×1.12 ± 0.08 (+0.0005 ± 0.0004);
 //!   superballs p = 1.5 ×0.99 ± 0.07; spheres (seeds 1–30) ×1.06 ± 0.07, all isostatic.
 //!
-//! So the predictor is on for p < 1 only, where it saves work; for ellipsoids it costs more and
-//! moves φ_J by about half the seed scatter. Every φ_J shift above is below the seed scatter
-//! (0.001–0.003) and the paper's resolution.
+//! So the predictor is on for p < 1, where it saved work on three of the four families measured
+//! (and cost ×1.13 on the fourth), and off for p ≥ 1: for ellipsoids it costs more and moves φ_J
+//! by about half the seed scatter. Every φ_J shift above is below its family's seed scatter and
+//! the paper's resolution. (The p < 1 shapes of the figure surveys were not measured one by one.)
 //!
 //! The packing at U/N ≈ U_tol = 1e-10 is compressed slightly past onset: for spheres it carries a
 //! few contacts more than isostatic (z − z_iso ∝ (φ − φ_J)^{1/2}, about +4 at N = 400). For
@@ -266,10 +268,11 @@ pub fn protocol_lbfgs_memory(shape: &Shape) -> usize {
     }
 }
 
-/// Whether the walk's predictor (`Protocol1Params::walk_predictor`) saves work for `shape`: for
-/// p < 1, whose sharp tips and edges make the minimisations near onset crawl along the soft
-/// directions that the previous step's relaxation already found; not for ellipsoids and p > 1,
-/// where it costs more than it saves (module docs).
+/// Whether the walk's predictor (`Protocol1Params::walk_predictor`) is used for `shape` by
+/// default: for p < 1, whose sharp tips and edges make the minimisations near onset crawl along
+/// the soft directions that the previous step's relaxation already found (it saved work on three
+/// of the four p < 1 families measured); not for ellipsoids and p > 1, where it cost more than
+/// it saved (module docs).
 pub fn walk_predictor_pays(shape: &Shape) -> bool {
     shape.p() < 1.0
 }
@@ -650,7 +653,7 @@ pub fn jam(
                 set_phi(&mut system, phi);
                 // the walk's last two packings, one Δφ step apart: extrapolate (module docs)
                 let (a, c) = (before.phi(), last_unjammed.phi());
-                if params.walk_predictor && !fast && ((c - a) - step).abs() < 1e-9 * step {
+                if params.walk_predictor && !fast && ((c - a) - step).abs() < 1e-6 * step {
                     start_predicted(&mut system, &before, &last_unjammed, (phi - a) / (c - a));
                 }
                 continue;
