@@ -1,26 +1,32 @@
 //! φ_J and z_J against the published values (`data/reference/literature.csv`), each with a
 //! tolerance for N and seed scatter.
 //!
-//! - Computed here: monodisperse spheres at the paper's N = 400.
+//! - Computed here: monodisperse spheres at the paper's N = 400, also against an independent run
+//!   of the protocol in LAMMPS (`data/reference/lammps_spheres_n400.csv`).
 //! - On the committed survey tables (`data/fig3.csv`, `data/fig5.csv`, quick scale: N = 128,
 //!   2 seeds): the spheroid and superball statements of Donev et al. and Jiao et al. and the
 //!   seed paper's claims. The snapshot tests (tests/pipeline.rs) tie these tables to the engine.
 
 use superjam::geometry::Shape;
+use superjam::pipeline::literature;
 use superjam::pipeline::survey::{self, Row};
 use superjam::protocol::compress::Protocol1Params;
 use superjam::protocol::run::{pack, PackRequest};
 
-/// Spheres at N = 400: the literature puts φ_J at 0.634–0.645 depending on the protocol
-/// (Baranau & Tallarek, fast compression, 0.634–0.636; Jiao et al. 0.637; Donev et al. ≈ 0.64),
-/// all at N ≈ 10⁴. At N = 400, ⟨φ_J⟩ sits lower (finite size; we measure 0.633 over 20 seeds)
-/// and one seed scatters by σ ≈ 0.002, so the mean of 4 seeds must lie within 0.64 ± 0.01.
-/// (Isostaticity is tested at N = 64 in tests/protocol.rs; at N = 400 a few per cent of seeds end
-/// one contact short, an open defect reported in the Protocol 1 issue.)
+/// Spheres at the paper's N = 400, seeds 1–30, against an independent run of the same protocol:
+/// LAMMPS (its own random start, CG minimiser and bisection; `tests/crosscheck/lammps_spheres.py`
+/// made `data/reference/lammps_spheres_n400.csv`, 30 seeds). Every packing of ours is confirmed
+/// and exactly isostatic (N_c = 3N′ − 2), and the two means agree within three standard errors
+/// of their difference (seed scatter σ ≈ 0.003 per packing, so about ±0.002). The literature's
+/// 0.634–0.645 (Baranau & Tallarek, fast compression, 0.634–0.636; Jiao et al. 0.637; Donev et
+/// al. ≈ 0.64) is for N ≈ 10⁴; at N = 400 ⟨φ_J⟩ sits lower in both codes (finite size), so the
+/// mean is also held to 0.64 ± 0.01 only.
 #[test]
-fn spheres_at_n400_match_random_close_packing() {
+fn spheres_at_n400_match_lammps_and_random_close_packing() {
+    use rayon::prelude::*;
     let spec = Shape::sphere(1.0).unwrap().spec();
-    let phis: Vec<f64> = (1..=4u64)
+    let ours: Vec<f64> = (1..=30u64)
+        .into_par_iter()
         .map(|seed| {
             let p = pack(
                 &PackRequest {
@@ -34,11 +40,30 @@ fn spheres_at_n400_match_random_close_packing() {
             .unwrap();
             let s = p.summary.unwrap();
             assert!(s.confirmed, "seed {seed}");
+            assert_eq!(s.n_contacts, 3 * (400 - s.n_rattlers) - 2, "seed {seed}");
             s.phi
         })
         .collect();
-    let mean = phis.iter().sum::<f64>() / phis.len() as f64;
-    assert!((mean - 0.64).abs() <= 0.01, "φ_J = {mean} ({phis:?})");
+    let lammps = literature::lammps_spheres().unwrap();
+    assert_eq!(lammps.len(), 30);
+    for r in &lammps {
+        // the fixture's packings are the paper's: U_tol < U/N < 2 U_tol, force-balanced
+        assert!(r.n == 400 && r.u_per_particle > 1e-10 && r.u_per_particle < 2e-10);
+        assert!(r.force_balance < 1e-4 && r.excess >= 0, "{r:?}");
+    }
+    let theirs: Vec<f64> = lammps.iter().map(|r| r.phi).collect();
+    let ((m1, e1), (m2, e2)) = (mean_and_error(&ours), mean_and_error(&theirs));
+    assert!(
+        (m1 - m2).abs() < 3.0 * e1.hypot(e2),
+        "ours {m1} ± {e1}, LAMMPS {m2} ± {e2}"
+    );
+    assert!((m1 - 0.64).abs() <= 0.01, "φ_J = {m1} ({ours:?})");
+}
+
+/// The mean and its standard error.
+fn mean_and_error(x: &[f64]) -> (f64, f64) {
+    let (m, sd) = survey::mean_std(x);
+    (m, sd / (x.len() as f64).sqrt())
 }
 
 fn rows(name: &str) -> Vec<Row> {

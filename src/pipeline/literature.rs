@@ -1,5 +1,6 @@
 //! Published values (`data/reference/literature.csv`, compiled in): the rows the figures draw
-//! and the tests compare against, each with its source.
+//! and the tests compare against, each with its source. Beside them, an independent run of
+//! Protocol 1 for spheres in LAMMPS (`data/reference/lammps_spheres_n400.csv`).
 
 use anyhow::{Context, Result};
 use serde::Deserialize;
@@ -38,10 +39,42 @@ impl Row {
 
 /// All rows.
 pub fn rows() -> Result<Vec<Row>> {
-    let mut r = csv::Reader::from_reader(CSV.as_bytes());
+    parse(CSV, "literature.csv")
+}
+
+/// Protocol 1 for N = 400 monodisperse spheres, seeds 1–30, run in LAMMPS by
+/// `tests/crosscheck/lammps_spheres.py` (its own random start, CG minimiser and bisection;
+/// LAMMPS 2025.7.22 from PyPI), compiled in.
+pub const LAMMPS_SPHERES_CSV: &str = include_str!("../../data/reference/lammps_spheres_n400.csv");
+
+/// One packing of the LAMMPS cross-check: its φ_J, U/N, final force two-norm, contacts and
+/// rattlers (fewer than 4 contacts, removed iteratively), the excess N_c − (3N′ − 2), the force
+/// balance ⟨|Σ_j f_ij|⟩/⟨|f_ij|⟩, the minimisations it took and its wall time.
+#[derive(Clone, Debug, Deserialize)]
+pub struct LammpsSphere {
+    pub seed: u64,
+    pub n: usize,
+    pub phi: f64,
+    pub u_per_particle: f64,
+    pub fnorm: f64,
+    pub n_contacts: usize,
+    pub n_rattlers: usize,
+    pub excess: i64,
+    pub force_balance: f64,
+    pub minimisations: usize,
+    pub wall_s: f64,
+}
+
+/// The LAMMPS cross-check's packings.
+pub fn lammps_spheres() -> Result<Vec<LammpsSphere>> {
+    parse(LAMMPS_SPHERES_CSV, "lammps_spheres_n400.csv")
+}
+
+fn parse<T: serde::de::DeserializeOwned>(text: &str, name: &str) -> Result<Vec<T>> {
+    let mut r = csv::Reader::from_reader(text.as_bytes());
     r.deserialize()
         .enumerate()
-        .map(|(k, row)| row.with_context(|| format!("literature.csv row {}", k + 1)))
+        .map(|(k, row)| row.with_context(|| format!("{name} row {}", k + 1)))
         .collect()
 }
 
