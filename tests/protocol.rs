@@ -4,9 +4,9 @@
 use superjam::energy::force_balance;
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
-use superjam::minimize::StopReason;
+use superjam::minimize::{FireParams, Method, StopReason};
 use superjam::pipeline::cached::{cache_key, pack_cached};
-use superjam::protocol::compress::{jam, relax, Protocol1Params};
+use superjam::protocol::compress::{jam, relax, Protocol1Params, ProtocolError};
 use superjam::protocol::init::random_dilute;
 use superjam::protocol::run::{pack, PackRequest};
 use superjam::protocol::search::SearchMethod;
@@ -253,6 +253,42 @@ fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
         a.summary.unwrap().energy_evaluations,
         b.summary.unwrap().energy_evaluations
     );
+}
+
+/// A minimisation that resolves nothing is an error that says what ran: a round cut off by its
+/// iteration limit goes on with the same minimiser, so with 5 iterations a round, a dense state
+/// fails after 8 rounds of the main minimiser alone, whichever it is.
+#[test]
+fn an_unresolved_minimisation_names_the_minimisers_that_ran() {
+    let r = req(sphere(), 64, 3);
+    let mut dense = random_dilute(&Shape::sphere(1.0).unwrap(), 64, 0.3, 3).unwrap();
+    let l = dense.pbc.length() * (0.3f64 / 0.7).cbrt();
+    dense.rescale_box(l).unwrap();
+    for (main, second, name) in [
+        (
+            Method::Fire(FireParams::default()),
+            r.params.minimizer,
+            "FIRE",
+        ),
+        (r.params.minimizer, r.params.confirm, "L-BFGS"),
+    ] {
+        let params = Protocol1Params {
+            minimizer: main,
+            confirm: second,
+            max_iterations: 5,
+            ..r.params
+        };
+        let err = relax(&mut dense.clone(), &params, None).unwrap_err();
+        let ProtocolError::Unresolved { reason, tried, .. } = &err else {
+            panic!("{err}");
+        };
+        assert_eq!(*reason, StopReason::MaxIterations);
+        assert_eq!(
+            tried,
+            &format!("8 rounds of {name} alone, at most 5 iterations each")
+        );
+        assert!(err.to_string().contains(tried.as_str()), "{err}");
+    }
 }
 
 /// With `walk_predictor` each Δφ step of the walk to onset starts from the extrapolation of the

@@ -239,6 +239,16 @@ pub enum Method {
     Fire(FireParams),
 }
 
+impl Method {
+    /// The method's name for messages: "L-BFGS" or "FIRE".
+    pub fn label(&self) -> &'static str {
+        match self {
+            Method::Lbfgs(_) => "L-BFGS",
+            Method::Fire(_) => "FIRE",
+        }
+    }
+}
+
 impl Default for Method {
     /// L-BFGS, the paper's minimiser for Protocol 1.
     fn default() -> Self {

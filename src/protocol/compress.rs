@@ -290,12 +290,15 @@ pub fn protocol_lbfgs(memory: usize) -> LbfgsParams {
 pub enum ProtocolError {
     #[error("contact solver failed during minimisation: {0}")]
     Contact(#[from] ContactError),
-    #[error("minimisation at φ = {phi:.6} ended without overlap removal or force balance ({reason}; U/N = {u_per_particle:e}, force balance {balance:e}) with both minimisers")]
+    #[error("minimisation at φ = {phi:.6} ended without overlap removal or force balance ({reason}; U/N = {u_per_particle:e}, force balance {balance:e}) after {tried}")]
     Unresolved {
         phi: f64,
         reason: StopReason,
         u_per_particle: f64,
         balance: f64,
+        /// The rounds and minimisers that ran, e.g. "9 rounds of FIRE alone, at most 20000
+        /// iterations each".
+        tried: String,
     },
     #[error("no jamming onset within {0} compression steps")]
     TooManySteps(usize),
@@ -418,6 +421,7 @@ pub fn relax(
     let mut evaluations = 0;
     let mut last_reason = StopReason::MaxIterations;
     let mut use_second = false;
+    let mut used = [false; 2];
     // the jammed criterion at the points the minimiser accepts (not for spheres: module docs)
     let criterion = (params.stop_at_balance && !system.shape.is_sphere()).then_some(BalanceTest {
         force_balance_tol: params.force_balance_tol,
@@ -448,11 +452,24 @@ pub fn relax(
             });
         }
         if round == ROUNDS {
+            let names = match used {
+                [true, true] => format!(
+                    "{} and {}",
+                    params.minimizer.label(),
+                    params.confirm.label()
+                ),
+                [false, true] => format!("{} alone", params.confirm.label()),
+                _ => format!("{} alone", params.minimizer.label()),
+            };
             return Err(ProtocolError::Unresolved {
                 phi: system.phi(),
                 reason: last_reason,
                 u_per_particle: u / n,
                 balance,
+                tried: format!(
+                    "{ROUNDS} rounds of {names}, at most {} iterations each",
+                    params.max_iterations
+                ),
             });
         }
         // An RMS gradient t = Δ f̄ / (2√k) over the n·k coordinates bounds the mean net force
@@ -477,6 +494,7 @@ pub fn relax(
         } else {
             params.minimizer
         };
+        used[use_second as usize] = true;
         // Spheres are not preconditioned: their pair solve is a closed form, so the factor
         // costs as much as the evaluations it saves (N = 400, seeds 1–5, one machine state:
         // mean 3.5 s either way, medians 3.2 s preconditioned and 3.6–3.8 s plain, at 31k
