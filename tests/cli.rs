@@ -450,6 +450,7 @@ fn pack_writes_files_and_prints_the_summary() {
         &["--overshoot-u", "1e-12"],
         &["--stop-at-balance", "maybe"],
         &["--walk-predictor", "yes"],
+        &["--max-iterations", "0"],
     ] {
         let (o, _, stderr) = run(bad);
         assert!(!o.status.success(), "{bad:?} accepted");

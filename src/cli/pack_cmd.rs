@@ -135,6 +135,11 @@ pub struct PackArgs {
     /// true for p < 1, false otherwise (`walk_predictor_pays`).
     #[arg(long, action = clap::ArgAction::Set)]
     walk_predictor: Option<bool>,
+    /// Iterations per minimisation round (a minimisation gets up to 8 rounds before the
+    /// protocol gives up with an error). FIRE as the main minimiser can need more near onset.
+    #[arg(long, default_value_t = Protocol1Params::default().max_iterations as u64,
+          value_parser = clap::value_parser!(u64).range(1..))]
+    max_iterations: u64,
 }
 
 /// The per-step CSV of `--log`, opened at the first step (a cached packing has none), written
@@ -323,6 +328,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         walk_predictor: args
             .walk_predictor
             .unwrap_or_else(|| walk_predictor_pays(&shape)),
+        max_iterations: args.max_iterations as usize,
         ..Protocol1Params::default()
     };
     let cache = Cache::new(&args.cache);

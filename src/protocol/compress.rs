@@ -553,6 +553,7 @@ pub fn jam(
         && params.onset_u_tol > 0.0
         && params.onset_u_tol <= params.u_tol
         && params.force_balance_tol > 0.0
+        && params.max_iterations > 0
         && params
             .overshoot
             .is_none_or(|o| o.force_balance_tol > 0.0 && o.u_min > params.u_tol))
