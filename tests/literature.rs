@@ -2,7 +2,7 @@
 //! tolerance for N and seed scatter.
 //!
 //! - Computed here: monodisperse spheres at the paper's N = 400, also against an independent run
-//!   of the protocol in LAMMPS (`data/reference/lammps_spheres_n400.csv`).
+//!   of the protocol in LAMMPS (`data/reference/lammps_spheres.csv`).
 //! - On the committed survey tables (`data/fig3.csv`, `data/fig5.csv`, quick scale: N = 128,
 //!   2 seeds): the spheroid and superball statements of Donev et al. and Jiao et al. and the
 //!   seed paper's claims. The snapshot tests (tests/pipeline.rs) tie these tables to the engine.
@@ -15,7 +15,7 @@ use superjam::protocol::run::{pack, PackRequest};
 
 /// Spheres at the paper's N = 400, seeds 1–30, against an independent run of the same protocol:
 /// LAMMPS (its own random start, CG minimiser and bisection; `tests/crosscheck/lammps_spheres.py`
-/// made `data/reference/lammps_spheres_n400.csv`, 30 seeds). Every packing of ours is confirmed
+/// made `data/reference/lammps_spheres.csv`, 30 seeds at N = 400). Every packing of ours is confirmed
 /// and exactly isostatic (N_c = 3N′ − 2), and the two means agree within three standard errors
 /// of their difference (seed scatter σ ≈ 0.003 per packing, so about ±0.002). The literature's
 /// 0.634–0.645 (Baranau & Tallarek, fast compression, 0.634–0.636; Jiao et al. 0.637; Donev et
@@ -44,11 +44,15 @@ fn spheres_at_n400_match_lammps_and_random_close_packing() {
             s.phi
         })
         .collect();
-    let lammps = literature::lammps_spheres().unwrap();
+    let lammps: Vec<_> = literature::lammps_spheres()
+        .unwrap()
+        .into_iter()
+        .filter(|r| r.n == 400)
+        .collect();
     assert_eq!(lammps.len(), 30);
     for r in &lammps {
         // the fixture's packings are the paper's: U_tol < U/N < 2 U_tol, force-balanced
-        assert!(r.n == 400 && r.u_per_particle > 1e-10 && r.u_per_particle < 2e-10);
+        assert!(r.u_per_particle > 1e-10 && r.u_per_particle < 2e-10);
         assert!(r.force_balance < 1e-4 && r.excess >= 0, "{r:?}");
     }
     let theirs: Vec<f64> = lammps.iter().map(|r| r.phi).collect();

@@ -1,6 +1,6 @@
 //! Published values (`data/reference/literature.csv`, compiled in): the rows the figures draw
 //! and the tests compare against, each with its source. Beside them, an independent run of
-//! Protocol 1 for spheres in LAMMPS (`data/reference/lammps_spheres_n400.csv`).
+//! Protocol 1 for spheres in LAMMPS (`data/reference/lammps_spheres.csv`).
 
 use anyhow::{Context, Result};
 use serde::Deserialize;
@@ -42,10 +42,10 @@ pub fn rows() -> Result<Vec<Row>> {
     parse(CSV, "literature.csv")
 }
 
-/// Protocol 1 for N = 400 monodisperse spheres, seeds 1–30, run in LAMMPS by
+/// Protocol 1 for monodisperse spheres (N = 400, seeds 1–30; N = 1600, seeds 1–4), run in LAMMPS by
 /// `tests/crosscheck/lammps_spheres.py` (its own random start, CG minimiser and bisection;
 /// LAMMPS 2025.7.22 from PyPI), compiled in.
-pub const LAMMPS_SPHERES_CSV: &str = include_str!("../../data/reference/lammps_spheres_n400.csv");
+pub const LAMMPS_SPHERES_CSV: &str = include_str!("../../data/reference/lammps_spheres.csv");
 
 /// One packing of the LAMMPS cross-check: its φ_J, U/N, final force two-norm, contacts and
 /// rattlers (fewer than 4 contacts, removed iteratively), the excess N_c − (3N′ − 2), the force
@@ -67,7 +67,7 @@ pub struct LammpsSphere {
 
 /// The LAMMPS cross-check's packings.
 pub fn lammps_spheres() -> Result<Vec<LammpsSphere>> {
-    parse(LAMMPS_SPHERES_CSV, "lammps_spheres_n400.csv")
+    parse(LAMMPS_SPHERES_CSV, "lammps_spheres.csv")
 }
 
 fn parse<T: serde::de::DeserializeOwned>(text: &str, name: &str) -> Result<Vec<T>> {

@@ -177,11 +177,24 @@ fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
             .collect();
         writeln!(w, "- Spheres: ours φ_J = {}; published: {}. A finite-N packing jams lower (O'Hern et al. 2003: ⟨φ_J⟩ approaches φ* from below as N grows), and quasistatic compression sits at the low end of the protocol range.", pm(s.phi, 4, s.seeds), published.join("; "))?;
         let lammps = super::literature::lammps_spheres()?;
-        if let Some(first) = lammps.first() {
-            let phi: Vec<f64> = lammps.iter().map(|r| r.phi).collect();
-            let (m, sd) = survey::mean_std(&phi);
-            let excess: Vec<i64> = lammps.iter().map(|r| r.excess).collect();
-            writeln!(w, "- Independent check: the same protocol run in LAMMPS (`tests/crosscheck/lammps_spheres.py`: its own random start, CG minimiser and bisection; `data/reference/lammps_spheres_n400.csv`) gives φ_J = {m:.4} ± {sd:.4} over {} seeds at N = {} (range {:.4}–{:.4}; N_c − (3N′ − 2) from {} to {} at U/N ≈ U_tol). `tests/literature.rs` holds the mean of our packings at N = {} (seeds 1–30, each exactly isostatic) to that mean within three standard errors of the difference.", lammps.len(), first.n, phi.iter().cloned().fold(f64::INFINITY, f64::min), phi.iter().cloned().fold(f64::NEG_INFINITY, f64::max), excess.iter().min().unwrap(), excess.iter().max().unwrap(), first.n)?;
+        let mut sizes: Vec<usize> = lammps.iter().map(|r| r.n).collect();
+        sizes.sort_unstable();
+        sizes.dedup();
+        let by_n: Vec<String> = sizes
+            .iter()
+            .map(|&n| {
+                let rows: Vec<_> = lammps.iter().filter(|r| r.n == n).collect();
+                let phi: Vec<f64> = rows.iter().map(|r| r.phi).collect();
+                let (m, sd) = survey::mean_std(&phi);
+                let lo = phi.iter().cloned().fold(f64::INFINITY, f64::min);
+                let hi = phi.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                let ex_lo = rows.iter().map(|r| r.excess).min().unwrap_or(0);
+                let ex_hi = rows.iter().map(|r| r.excess).max().unwrap_or(0);
+                format!("φ_J = {m:.4} ± {sd:.4} at N = {n} over {} seeds (range {lo:.4}–{hi:.4}; N_c − (3N′ − 2) from {ex_lo} to {ex_hi} at U/N ≈ U_tol)", rows.len())
+            })
+            .collect();
+        if !by_n.is_empty() {
+            writeln!(w, "- Independent check: the same protocol run in LAMMPS (`tests/crosscheck/lammps_spheres.py`: its own random start, CG minimiser and bisection; `data/reference/lammps_spheres.csv`) gives {}. `tests/literature.rs` holds the mean of our packings at N = 400 (seeds 1–30, each exactly isostatic) to LAMMPS's mean there within three standard errors of the difference.", by_n.join("; "))?;
         }
         for (p, lit, side) in [(1.25, 0.229, "p → 1⁺"), (0.85, -0.113, "p → 1⁻")] {
             if let Some(b) = find(&means, p, 1.0, 1.0) {

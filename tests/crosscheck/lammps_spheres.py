@@ -1,8 +1,8 @@
 """Independent cross-check of Protocol 1 for monodisperse frictionless spheres, run in LAMMPS.
 
 Not part of the test suite (the project and its tests are Rust); it made the fixture
-`tests/fixtures/lammps_spheres_n400.csv` that `tests/literature.rs` compares our sphere packings
-with. It shares no code with superjam: its own random start (numpy), LAMMPS's neighbour lists,
+`data/reference/lammps_spheres.csv` that `tests/literature.rs` compares our sphere packings
+with (N = 400, seeds 1–30: `... 1 30 400`; N = 1600, seeds 1–4: `... 1 4 1600`). It shares no code with superjam: its own random start (numpy), LAMMPS's neighbour lists,
 pair potential and conjugate-gradient minimiser, and its own bisection.
 
 The protocol is the paper's (section 2.2) in its plainest form:
