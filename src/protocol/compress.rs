@@ -296,7 +296,7 @@ pub enum ProtocolError {
         reason: StopReason,
         u_per_particle: f64,
         balance: f64,
-        /// The rounds and minimisers that ran, e.g. "9 rounds of FIRE alone, at most 20000
+        /// The rounds and minimisers that ran, e.g. "8 rounds of FIRE alone, at most 20000
         /// iterations each".
         tried: String,
     },
