@@ -34,6 +34,7 @@ fn spheres_at_n400_match_lammps_and_random_close_packing() {
                     n: 400,
                     seed,
                     params: Protocol1Params::for_shape(&Shape::try_from(spec).unwrap()),
+                    thermal: None,
                 },
                 |_| {},
             )

@@ -17,6 +17,7 @@ fn req(spec: ShapeSpec, n: usize, seed: u64) -> PackRequest {
         n,
         seed,
         params: Protocol1Params::for_shape(&Shape::try_from(spec).unwrap()),
+        thermal: None,
     }
 }
 

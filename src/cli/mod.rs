@@ -13,6 +13,7 @@ mod analyze_cmd;
 mod cache_cmd;
 mod contact_cmd;
 mod fig_cmd;
+mod mc_cmd;
 mod pack_cmd;
 mod shape_cmd;
 mod speed_cmd;
@@ -44,8 +45,11 @@ pub enum Command {
     /// Error against cost of one pair solve for each method and tolerance (one thread): writes
     /// data/contact_speed_accuracy.csv and figures/contact_speed_accuracy.png.
     ContactSpeed(speed_cmd::SpeedArgs),
-    /// Jammed packings by Protocol 1 (compression to jamming onset), through the cache.
+    /// Jammed packings by Protocol 1 (compression to jamming onset) or Protocol 2 (from a
+    /// thermalised state at φ_i), through the cache.
     Pack(pack_cmd::PackArgs),
+    /// Hard-particle NVT Monte Carlo at packing fraction φ: acceptances, βP/ρ, S2 and C4.
+    Mc(mc_cmd::McArgs),
     /// A figure of the paper (`3`, `5`, `6`, `12`, `all`, `list`): computes its table through
     /// the cache at --scale, or redraws it from data/, into figures/.
     Fig(fig_cmd::FigArgs),
@@ -68,6 +72,7 @@ impl Command {
             Command::ContactStability(args) => stability_cmd::run(args),
             Command::ContactSpeed(args) => speed_cmd::run(args),
             Command::Pack(args) => pack_cmd::run(args),
+            Command::Mc(args) => mc_cmd::run(args),
             Command::Fig(args) => fig_cmd::run(args),
             Command::Report(args) => fig_cmd::report(args),
             Command::CacheMerge(args) => cache_cmd::run(args),

@@ -1,6 +1,7 @@
-//! `superjam pack`: jammed packings by Protocol 1, written as packing files (JSON), OVITO XYZ or
+//! `superjam pack`: jammed packings by Protocol 1 or 2, written as packing files (JSON), OVITO XYZ or
 //! LAMMPS data, through the content-addressed cache; several seeds run in parallel.
 
+use super::mc_cmd::MAX_SWEEPS;
 use super::shape_cmd::ShapeSpecArgs;
 use crate::energy::GaussNewtonParams;
 use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
@@ -9,15 +10,22 @@ use crate::pipeline::cached::pack_cached;
 use crate::protocol::compress::{
     protocol_lbfgs, protocol_lbfgs_memory, walk_predictor_pays, Progress, Protocol1Params,
 };
+use crate::protocol::mc::McParams;
 use crate::protocol::objective::BalanceTest;
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
+use crate::protocol::thermal::ThermalParams;
 use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// Protocol 2's φ_i when not given: the paper's "φ_i ∼ 0.55".
+const DEFAULT_PHI_I: f64 = 0.55;
+/// Protocol 2's N_s when not given.
+const DEFAULT_MC_SWEEPS: u64 = 10_000;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum Format {
@@ -75,6 +83,16 @@ pub struct PackArgs {
     /// Cache folder.
     #[arg(long, default_value = "data/cache")]
     cache: PathBuf,
+    /// 1: compression from a random dilute state; 2: from a state thermalised by hard-particle
+    /// Monte Carlo at --phi-i for --mc-sweeps sweeps (the paper's Protocol 2).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    protocol: u8,
+    /// Protocol 2: packing fraction φ_i of the thermalised state (below the shape's φ_J).
+    #[arg(long)]
+    phi_i: Option<f64>,
+    /// Protocol 2: Monte Carlo sweeps N_s at φ_i (N trial moves each, tuning included).
+    #[arg(long)]
+    mc_sweeps: Option<u64>,
     /// Compression step Δφ near jamming.
     #[arg(long, default_value_t = 1e-3)]
     delta_phi: f64,
@@ -291,6 +309,27 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         "--overshoot-u must be in (--u-tol, 1), got {}",
         args.overshoot_u
     );
+    let thermal = match (args.protocol, args.phi_i, args.mc_sweeps) {
+        (1, None, None) => None,
+        (1, _, _) => bail!("--phi-i and --mc-sweeps belong to --protocol 2"),
+        (_, phi_i, sweeps) => {
+            let phi_i = phi_i.unwrap_or(DEFAULT_PHI_I);
+            let sweeps = sweeps.unwrap_or(DEFAULT_MC_SWEEPS);
+            ensure!(
+                phi_i > 0.0 && phi_i < 1.0,
+                "--phi-i must be in (0, 1) and below the shape's φ_J, got {phi_i}"
+            );
+            ensure!(
+                (1..=MAX_SWEEPS).contains(&sweeps),
+                "--mc-sweeps must be in [1, {MAX_SWEEPS}], got {sweeps}"
+            );
+            Some(ThermalParams {
+                phi_i,
+                sweeps,
+                mc: McParams::for_shape(&shape),
+            })
+        }
+    };
     if args.out.is_none() && !args.json && args.log.is_none() {
         bail!("nothing to do: give --out FILE, --json and/or --log FILE");
     }
@@ -362,6 +401,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                 n: args.n,
                 seed,
                 params,
+                thermal,
             };
             let mut log = args
                 .log

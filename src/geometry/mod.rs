@@ -3,6 +3,7 @@
 
 mod area;
 pub mod curvature;
+pub mod order;
 pub mod periodic;
 pub mod pose;
 pub mod power;

@@ -1,10 +1,10 @@
-//! Protocol 1 requests through the content-addressed cache ([`crate::io::Cache`]): the key of
+//! Packing requests (Protocol 1 or 2) through the content-addressed cache ([`crate::io::Cache`]): the key of
 //! a request (every input, and the engine version), and its outcome stored under it, a packing
 //! or the protocol's error.
 
 use crate::io::{Cache, CacheError, CacheKey, Packing};
 use crate::protocol::compress::Progress;
-use crate::protocol::run::{pack, PackError, PackRequest};
+use crate::protocol::run::{pack_in, PackError, PackRequest};
 
 /// Why a request through the cache gave no packing.
 #[derive(Debug, thiserror::Error)]
@@ -20,12 +20,12 @@ pub enum CachedError {
 
 /// The cache key of a request (inputs and engine version).
 pub fn cache_key(req: &PackRequest) -> Result<CacheKey, CacheError> {
-    CacheKey::new("protocol1-packing", req)
+    CacheKey::new(&format!("{}-packing", req.protocol_name()), req)
 }
 
 /// The cache key under which a request's failure is recorded.
 pub fn failure_key(req: &PackRequest) -> Result<CacheKey, CacheError> {
-    CacheKey::new("protocol1-failure", req)
+    CacheKey::new(&format!("{}-failure", req.protocol_name()), req)
 }
 
 /// What the cache holds for a request.
@@ -57,7 +57,7 @@ pub fn pack_and_store(
     req: &PackRequest,
     progress: impl FnMut(&Progress),
 ) -> Result<Packing, CachedError> {
-    match pack(req, progress) {
+    match pack_in(req, Some(cache), progress) {
         Ok(p) => {
             cache.put(&cache_key(req)?, &p)?;
             Ok(p)

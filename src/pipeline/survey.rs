@@ -81,6 +81,7 @@ pub fn requests_with(
                 n: ctx.scale.n(),
                 seed: SEED + k,
                 params,
+                thermal: None,
             });
         }
     }

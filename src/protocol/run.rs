@@ -1,11 +1,13 @@
-//! One packing from a request: the initial state, Protocol 1, and the packing file with its
-//! summary. `pipeline::cached` runs requests through the content-addressed cache, so that
+//! One packing from a request: the initial state (random and dilute, or Protocol 2's
+//! thermalised state at φ_i), Protocol 1's compression, and the packing file with its summary. `pipeline::cached` runs requests through the content-addressed cache, so that
 //! finished packings are never recomputed and an interrupted batch resumes where it stopped.
 
 use super::compress::{jam, Progress, Protocol1Params, ProtocolError};
 use super::init::{random_dilute, InitError};
+use super::thermal::{thermalise, ThermalError, ThermalParams};
+use crate::geometry::order::global_order;
 use crate::geometry::{Pose, Shape, ShapeSpec};
-use crate::io::{Packing, ProtocolRecord, Summary};
+use crate::io::{Cache, Packing, ProtocolRecord, Summary};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -16,6 +18,21 @@ pub struct PackRequest {
     pub n: usize,
     pub seed: u64,
     pub params: Protocol1Params,
+    /// Protocol 2: start from a thermalised state at φ_i instead of the random dilute one.
+    /// Absent for Protocol 1 (whose requests, and so cache keys, keep their form).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<ThermalParams>,
+}
+
+impl PackRequest {
+    /// The protocol's name, as packing files record it.
+    pub fn protocol_name(&self) -> &'static str {
+        if self.thermal.is_some() {
+            "protocol2"
+        } else {
+            "protocol1"
+        }
+    }
 }
 
 /// Why a packing could not be made.
@@ -27,13 +44,51 @@ pub enum PackError {
     Init(#[from] InitError),
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
+    #[error(transparent)]
+    Thermal(#[from] ThermalError),
 }
 
-/// Runs the request: Protocol 1 from a random dilute state, returning the packing with summary.
+/// Runs the request without a cache ([`pack_in`]).
 pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packing, PackError> {
+    pack_in(req, None, progress)
+}
+
+/// Runs the request: Protocol 1 from a random dilute state, or (Protocol 2) from the
+/// thermalised chain, whose checkpoints go to `cache` when one is given; returns the packing
+/// with summary.
+pub fn pack_in(
+    req: &PackRequest,
+    cache: Option<&Cache>,
+    progress: impl FnMut(&Progress),
+) -> Result<Packing, PackError> {
     let t0 = std::time::Instant::now();
     let shape = Shape::try_from(req.shape)?;
-    let start = random_dilute(&shape, req.n, req.params.phi_init, req.seed)?;
+    let mut extra = Map::new();
+    let start = match &req.thermal {
+        None => random_dilute(&shape, req.n, req.params.phi_init, req.seed)?,
+        Some(thermal) => {
+            let t = thermalise(&shape, req.n, req.seed, &req.params, thermal, cache, |_| {})?;
+            let system = t.system();
+            let (s2, c4) = global_order(&shape, &system.orient);
+            let st = t.mc.stats();
+            let rate = |a: u64, n: u64| if n > 0 { a as f64 / n as f64 } else { 0.0 };
+            extra.insert("s2_thermal".into(), s2.into());
+            extra.insert("c4_thermal".into(), c4.into());
+            extra.insert(
+                "mc_acceptance_translation".into(),
+                rate(st.translation_accepted, st.translation_trials).into(),
+            );
+            extra.insert(
+                "mc_acceptance_rotation".into(),
+                rate(st.rotation_accepted, st.rotation_trials).into(),
+            );
+            extra.insert("mc_unsettled_pairs".into(), st.unsettled_pairs.into());
+            if let Some((z, _)) = t.mc.compressibility() {
+                extra.insert("mc_compressibility".into(), z.into());
+            }
+            system
+        }
+    };
     let j = jam(start, &req.params, progress)?;
     let poses: Vec<Pose> = j
         .system
@@ -43,11 +98,22 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
         .map(|(c, q)| Pose::new(*c, *q))
         .collect();
     let params = serde_json::to_value(req.params).expect("parameters serialise");
-    let mut record = ProtocolRecord::new("protocol1");
+    let mut record = ProtocolRecord::new(req.protocol_name());
     if let Value::Object(m) = params {
         record.params = m;
     }
-    let mut extra = Map::new();
+    if let Some(thermal) = &req.thermal {
+        record = record
+            .with("phi_i", thermal.phi_i)
+            .with("mc_sweeps", thermal.sweeps)
+            .with(
+                "mc",
+                serde_json::to_value(thermal.mc).expect("parameters serialise"),
+            );
+        let (s2, c4) = global_order(&shape, &j.system.orient);
+        extra.insert("s2".into(), s2.into());
+        extra.insert("c4".into(), c4.into());
+    }
     extra.insert("n_contacts_iso".into(), j.network.n_contacts_iso.into());
     extra.insert("n_contacts_all".into(), j.network.n_contacts_all.into());
     extra.insert("force_balance".into(), j.force_balance.into());

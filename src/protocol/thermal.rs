@@ -1,0 +1,279 @@
+//! Protocol 2's start (section 2.2): an overlap-free configuration at the intermediate packing
+//! fraction φ_i, thermalised by N_s sweeps of hard-particle Monte Carlo ([`super::mc`]), which
+//! then goes to Protocol 1's compression in place of the random dilute state.
+//!
+//! Getting to φ_i: Protocol 1's random dilute start (or a random start at φ_i itself when
+//! φ_i is that dilute) is compressed with the soft potential in Protocol 1's fast steps to
+//! slightly past φ_i, each step minimised to U/N < U_tol, and then expanded affinely to φ_i.
+//! Scaling the centres by s scales every pair's η by s (η is a scale factor of the particles
+//! about their own centres), so the expansion removes the remaining overlaps (1 − η ≲ 1e-4)
+//! exactly when s ≥ (1 + margin)/η_min; the MC checks the result from scratch.
+//!
+//! The chain's checkpoints go to the content-addressed cache under the chain's identity and
+//! sweep count ([`chain_key`]): a request for more sweeps of the same chain continues from the
+//! longest cached prefix (the chain is a pure function of its identity), and an interrupted
+//! chain from its last checkpoint.
+
+use super::compress::{relax, Protocol1Params, ProtocolError};
+use super::init::{random_dilute, InitError};
+use super::mc::{HardMc, McError, McParams, McState};
+use crate::energy::System;
+use crate::geometry::{PeriodicBox, Shape, ShapeSpec};
+use crate::io::{Cache, CacheError, CacheKey};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Protocol 2's settings beyond Protocol 1's.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThermalParams {
+    /// Packing fraction φ_i of the thermalised state.
+    pub phi_i: f64,
+    /// Monte Carlo sweeps N_s (tuning included).
+    pub sweeps: u64,
+    pub mc: McParams,
+}
+
+/// Sweeps between two checkpoints of a chain in the cache.
+pub const CHECKPOINT_SWEEPS: u64 = 1000;
+
+/// Overlap left after the expansion to φ_i: every pair ends with η ≥ 1 + this.
+const EXPANSION_MARGIN: f64 = 1e-9;
+
+/// Why no thermalised start could be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ThermalError {
+    #[error("φ_i = {0} must be in (0, 1)")]
+    BadPhi(f64),
+    #[error("φ_i = {phi_i} is at or above jamming onset for this shape: the soft compression jammed at φ = {phi:.6} (choose φ_i below the shape's Protocol 1 φ_J)")]
+    Jammed { phi_i: f64, phi: f64 },
+    #[error("no overlap-free start at φ_i = {phi_i}: {why}")]
+    NoStart { phi_i: f64, why: String },
+    #[error(transparent)]
+    Init(#[from] InitError),
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+    #[error(transparent)]
+    Mc(#[from] McError),
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+}
+
+/// Everything that determines a chain, but its length.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+struct ChainId<'a> {
+    shape: ShapeSpec,
+    n: usize,
+    seed: u64,
+    phi_i: f64,
+    mc: &'a McParams,
+    /// The soft compression's settings.
+    protocol1: &'a Protocol1Params,
+}
+
+/// The cache key of the chain's checkpoint after `sweeps` sweeps.
+pub fn chain_key(
+    shape: &Shape,
+    n: usize,
+    seed: u64,
+    params: &Protocol1Params,
+    thermal: &ThermalParams,
+    sweeps: u64,
+) -> Result<CacheKey, CacheError> {
+    CacheKey::new(
+        "mc-chain",
+        &(chain_id(shape, n, seed, params, thermal), sweeps),
+    )
+}
+
+/// The cache key of the chain's index: the sweep counts it has checkpoints at. A hint to find
+/// the longest prefix (a lost update costs a recomputation, never a wrong state: the
+/// checkpoints themselves are content-addressed).
+fn index_key(
+    shape: &Shape,
+    n: usize,
+    seed: u64,
+    params: &Protocol1Params,
+    thermal: &ThermalParams,
+) -> Result<CacheKey, CacheError> {
+    CacheKey::new("mc-chain-index", &chain_id(shape, n, seed, params, thermal))
+}
+
+fn chain_id<'a>(
+    shape: &Shape,
+    n: usize,
+    seed: u64,
+    params: &'a Protocol1Params,
+    thermal: &'a ThermalParams,
+) -> ChainId<'a> {
+    ChainId {
+        shape: shape.spec(),
+        n,
+        seed,
+        phi_i: thermal.phi_i,
+        mc: &thermal.mc,
+        protocol1: params,
+    }
+}
+
+/// An overlap-free configuration of `n` particles at exactly `phi_i` (module docs).
+pub fn overlap_free_at(
+    shape: &Shape,
+    n: usize,
+    phi_i: f64,
+    seed: u64,
+    params: &Protocol1Params,
+) -> Result<System, ThermalError> {
+    if !(phi_i > 0.0 && phi_i < 1.0) {
+        return Err(ThermalError::BadPhi(phi_i));
+    }
+    if phi_i <= params.phi_init {
+        return Ok(random_dilute(shape, n, phi_i, seed)?);
+    }
+    let mut system = random_dilute(shape, n, params.phi_init, seed)?;
+    // past φ_i by 1e-3 relative: the residual overlaps at U/N < U_tol need far less room
+    let target = phi_i * (1.0 + 1e-3);
+    let mut phi = system.phi();
+    loop {
+        let r = relax(&mut system, params, None)?;
+        if r.jammed {
+            return Err(ThermalError::Jammed {
+                phi_i,
+                phi: system.phi(),
+            });
+        }
+        if phi >= target {
+            break;
+        }
+        phi = (phi + params.fast_delta_phi).min(target);
+        set_phi(&mut system, phi);
+    }
+    let contacts = system.contacts().map_err(ProtocolError::from)?;
+    let eta_min = contacts.iter().map(|c| c.eta).fold(1.0, f64::min);
+    let s = (target / phi_i).cbrt();
+    if s * eta_min < 1.0 + EXPANSION_MARGIN {
+        return Err(ThermalError::NoStart {
+            phi_i,
+            why: format!(
+                "after the soft compression the deepest overlap has η = {eta_min}, more than the expansion to φ_i removes"
+            ),
+        });
+    }
+    set_phi(&mut system, phi_i);
+    system.wrap_centers();
+    Ok(system)
+}
+
+fn set_phi(system: &mut System, phi: f64) {
+    let l = (system.n() as f64 * system.shape.volume() / phi).cbrt();
+    system.rescale_box(l).expect("positive box length");
+}
+
+/// The thermalised chain after `thermal.sweeps` sweeps: from the cache's longest prefix of the
+/// same chain if there is one (`cache`), else from a new overlap-free start. Checkpoints every
+/// [`CHECKPOINT_SWEEPS`] and at the end. `each` is called after every sweep (progress).
+pub fn thermalise(
+    shape: &Shape,
+    n: usize,
+    seed: u64,
+    params: &Protocol1Params,
+    thermal: &ThermalParams,
+    cache: Option<&Cache>,
+    mut each: impl FnMut(&HardMc),
+) -> Result<Thermalised, ThermalError> {
+    let key = |s: u64| chain_key(shape, n, seed, params, thermal, s);
+    let index = index_key(shape, n, seed, params, thermal)?;
+    let mut stored: Vec<u64> = match cache {
+        Some(c) => c.get(&index)?.unwrap_or_default(),
+        None => vec![],
+    };
+    // store a checkpoint and note it in the index
+    let save = |c: &Cache, state: &McState, stored: &mut Vec<u64>| -> Result<(), CacheError> {
+        c.put(&key(state.sweeps)?, state)?;
+        if let Err(k) = stored.binary_search(&state.sweeps) {
+            stored.insert(k, state.sweeps);
+            c.put(&index, stored)?;
+        }
+        Ok(())
+    };
+    let mut resumed = None;
+    if let Some(c) = cache {
+        // the longest indexed prefix, then the regular checkpoints below the target
+        let indexed = stored
+            .iter()
+            .rev()
+            .copied()
+            .filter(|&s| s <= thermal.sweeps);
+        let below = (0..=thermal.sweeps / CHECKPOINT_SWEEPS)
+            .rev()
+            .map(|k| k * CHECKPOINT_SWEEPS);
+        for s in indexed.chain(below) {
+            if let Some(state) = c.get::<McState>(&key(s)?)? {
+                resumed = Some(state);
+                break;
+            }
+        }
+    }
+    let mut mc = match &resumed {
+        Some(state) => HardMc::resume(state, thermal.mc)?,
+        None => {
+            let start = overlap_free_at(shape, n, thermal.phi_i, seed, params)?;
+            let mc = HardMc::new(
+                *shape,
+                start.pbc.length(),
+                &start.centers,
+                &start.orient,
+                seed,
+                thermal.mc,
+            )?;
+            if let Some(c) = cache {
+                save(c, &mc.state(), &mut stored)?;
+            }
+            mc
+        }
+    };
+    let resumed_from = resumed.map(|s| s.sweeps);
+    let mut failure = None;
+    mc.run_to(thermal.sweeps, |m| {
+        each(m);
+        let s = m.sweeps();
+        if let Some(c) = cache {
+            if failure.is_none() && (s.is_multiple_of(CHECKPOINT_SWEEPS) || s == thermal.sweeps) {
+                if let Err(e) = save(c, &m.state(), &mut stored) {
+                    failure = Some(e);
+                }
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e.into());
+    }
+    let (overlaps, unsettled) = mc.overlaps_from_scratch();
+    if overlaps > 0 {
+        // never expected: every accepted move was certified
+        return Err(McError::Overlapping {
+            overlaps,
+            unsettled,
+        }
+        .into());
+    }
+    Ok(Thermalised { mc, resumed_from })
+}
+
+/// A thermalised chain and where it started from.
+#[derive(Clone, Debug)]
+pub struct Thermalised {
+    pub mc: HardMc,
+    /// The sweep count of the cached checkpoint it continued from (`None`: a new chain).
+    pub resumed_from: Option<u64>,
+}
+
+impl Thermalised {
+    /// The chain's configuration as a soft-potential system, Protocol 1's input.
+    pub fn system(&self) -> System {
+        let centers: Vec<Vector3<f64>> = self.mc.poses().iter().map(|p| p.center).collect();
+        let orient: Vec<UnitQuaternion<f64>> =
+            self.mc.poses().iter().map(|p| p.orientation).collect();
+        let pbc = PeriodicBox::new(self.mc.box_length()).expect("the chain's box is valid");
+        System::new(*self.mc.shape(), pbc, centers, orient)
+    }
+}
