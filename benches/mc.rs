@@ -1,14 +1,14 @@
 //! Criterion benchmark of hard-particle Monte Carlo (`mc::sweep/<family>`): trial moves per
 //! second at N = 400, φ = 0.55, one core, for hard spheres, superballs p = 1.5 and the
-//! (0.85, 0.7, 2) superellipsoid. Each chain is made overlap-free at φ = 0.55 and run through
+//! (0.85, 0.7, 2) superellipsoid. Each chain is compressed to φ = 0.55 and run through
 //! its tuning phase first, so the timed sweeps are production sweeps with frozen steps (one
 //! sweep is N = 400 trial moves; the throughput is in trial moves).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use superjam::geometry::Shape;
 use superjam::protocol::compress::Protocol1Params;
-use superjam::protocol::mc::{HardMc, McParams};
-use superjam::protocol::thermal::overlap_free_at;
+use superjam::protocol::mc::McParams;
+use superjam::protocol::thermal::start_at;
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("mc::sweep");
@@ -20,10 +20,8 @@ fn bench(c: &mut Criterion) {
         ("p0.85_0.7_1_2", Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap()),
     ] {
         let p1 = Protocol1Params::for_shape(&shape);
-        let s = overlap_free_at(&shape, n, 0.55, 1, &p1).expect("start");
         let params = McParams::for_shape(&shape);
-        let mut mc =
-            HardMc::new(shape, s.pbc.length(), &s.centers, &s.orient, 1, params).expect("chain");
+        let mut mc = start_at(&shape, n, 0.55, 1, &p1, params).expect("chain");
         mc.run_to(params.tune_sweeps, |_| {});
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| b.iter(|| mc.sweep()));

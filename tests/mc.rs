@@ -7,12 +7,11 @@ use superjam::geometry::Shape;
 use superjam::io::Cache;
 use superjam::protocol::compress::Protocol1Params;
 use superjam::protocol::mc::{carnahan_starling, HardMc, McError, McParams};
-use superjam::protocol::thermal::{overlap_free_at, thermalise, ThermalError, ThermalParams};
+use superjam::protocol::thermal::{start_at, thermalise, ThermalError, ThermalParams};
 
 fn chain(shape: &Shape, n: usize, phi: f64, seed: u64, params: McParams) -> HardMc {
     let p1 = Protocol1Params::for_shape(shape);
-    let s = overlap_free_at(shape, n, phi, seed, &p1).unwrap();
-    HardMc::new(*shape, s.pbc.length(), &s.centers, &s.orient, seed, params).unwrap()
+    start_at(shape, n, phi, seed, &p1, params).unwrap()
 }
 
 /// Hard spheres, N = 256, across the fluid: βP/ρ by virtual compression against
@@ -241,7 +240,8 @@ fn a_longer_chain_continues_from_the_cache() {
 }
 
 /// Bad starts get clear errors: a box too small for the minimum-image test, an overlapping
-/// start, φ_i above jamming onset, φ_i outside (0, 1).
+/// start, φ_i above jamming onset (the soft compression jams; the Monte Carlo compression
+/// stalls), φ_i outside (0, 1).
 #[test]
 fn bad_starts_are_refused() {
     let shape = Shape::sphere(1.0).unwrap();
@@ -272,13 +272,21 @@ fn bad_starts_are_refused() {
         Err(McError::Overlapping { overlaps: 1, .. })
     ));
     let p1 = Protocol1Params::for_shape(&shape);
-    let jammed = overlap_free_at(&shape, 64, 0.8, 1, &p1);
+    let jammed = start_at(&shape, 64, 0.8, 1, &p1, params);
     assert!(
         matches!(jammed, Err(ThermalError::Jammed { .. })),
         "{jammed:?}"
     );
     assert!(matches!(
-        overlap_free_at(&shape, 64, 1.2, 1, &p1),
+        start_at(&shape, 64, 1.2, 1, &p1, params),
         Err(ThermalError::BadPhi(_))
     ));
+    // the Monte Carlo compression cannot pass the densest packing of spheres (0.7405)
+    let mut dilute = start_at(&shape, 64, 0.3, 1, &p1, params).unwrap();
+    let length = (64.0 * shape.volume() / 0.76f64).cbrt();
+    let stalled = dilute.compress_to(length, 3000);
+    assert!(
+        matches!(stalled, Err(McError::Stalled { phi, .. }) if phi < 0.7405),
+        "{stalled:?}"
+    );
 }

@@ -115,6 +115,54 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
         ));
     }
     insta::assert_snapshot!("fig9", m);
+    // Figs. 8 and 11: Protocol 2 series and Protocol 1 of the same shapes, and their counts
+    let p2: Vec<superjam::pipeline::figures::fig08::Row> =
+        superjam::io_util::read_csv(&c.table("fig8")).unwrap();
+    assert!(p2.iter().any(|r| r.protocol == 2) && p2.iter().any(|r| r.protocol == 1));
+    let mut d8 = String::from("protocol family p w1 w2 n seed mc_sweeps phi z n_c s2 c4\n");
+    for r in &p2 {
+        assert!(r.confirmed, "{r:?}");
+        d8.push_str(&format!(
+            "{} {} {} {} {} {} {} {:?} {:.4} {:.3} {} {:.3} {:.3}\n",
+            r.protocol,
+            r.family,
+            r.p,
+            r.w1,
+            r.w2,
+            r.n,
+            r.seed,
+            r.mc_sweeps,
+            r.phi,
+            r.z,
+            r.n_contacts,
+            r.s2,
+            r.c4
+        ));
+    }
+    insta::assert_snapshot!("fig8", d8);
+    let counts: Vec<superjam::pipeline::figures::fig11::CountRow> =
+        superjam::io_util::read_csv(&c.table("fig11")).unwrap();
+    assert_eq!(counts.len(), p2.iter().filter(|r| r.protocol == 2).count());
+    let mut d11 = String::from("family p mc_sweeps n_c n_c_iso n_q_perturbation n_q_rank\n");
+    for r in &counts {
+        // the paper's claim for ordered packings too, by the rank count
+        assert_eq!(
+            r.n_contacts as i64,
+            r.n_contacts_iso as i64 - r.n_quartic_rank,
+            "{r:?}"
+        );
+        d11.push_str(&format!(
+            "{} {} {} {} {} {} {}\n",
+            r.family,
+            r.p,
+            r.mc_sweeps,
+            r.n_contacts,
+            r.n_contacts_iso,
+            r.n_quartic_perturbation,
+            r.n_quartic_rank
+        ));
+    }
+    insta::assert_snapshot!("fig11", d11);
     let lit = std::fs::read_to_string(c.table("fig3_literature")).unwrap();
     insta::assert_snapshot!("fig3_literature", lit);
     // Fig. 12: the catalogue and its curves, rounded

@@ -61,12 +61,14 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
          all pairs\" is read as the standard per-particle Q-tensor (checked against freud).\n"
     )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
-    let sections: [(&str, Section); 8] = [
+    let sections: [(&str, Section); 10] = [
         ("fig3", fig3),
         ("fig4", fig4),
         ("fig5", fig5),
         ("fig6", fig6),
+        ("fig8", fig8),
         ("fig9", fig9),
+        ("fig11", fig11),
         ("fig12", fig12),
         ("fig13", fig13),
         ("fig14", fig14),
@@ -493,6 +495,129 @@ fn fig9(ctx: &Context, w: &mut String) -> Result<()> {
         )?;
     }
     writeln!(w, "\nRegime 1 is the N_q quartic modes, regime 3 the top 3N′ − 3 modes (mostly translational), regime 2 the rest; each cell gives the λ range and the mean T_i.\n")?;
+    Ok(())
+}
+
+fn fig8(ctx: &Context, w: &mut String) -> Result<()> {
+    use super::figures::fig08;
+    let rows = fig08::read_table(ctx)?;
+    writeln!(w, "## Fig. 8: orientational order of Protocol 2 packings\n")?;
+    writeln!(w, "![Fig. 8](../figures/fig8.png)\n")?;
+    writeln!(w, "> Paper: \"We find that S2 and C4 < 0.1–0.2 for packings generated via Protocol 1. However, S2 and C4 can become larger than 0.7 for packings generated using Protocol 2. For all shapes studied, φ_J increases with increasing orientational order.\" Protocol 2 thermalises at φ_i ∼ 0.55 for N_s Monte Carlo steps before Protocol 1's compression. Panel (b) is a rendering (not drawn yet).\n")?;
+    let Some(first) = rows.first() else {
+        return Ok(());
+    };
+    writeln!(w, "*Scale `{}`: N = {}; one Protocol 2 chain per shape (seed {}) at φ_i = {}, continued through the series of N_s (each longer run continues the same chain); Protocol 1 over the scale's seeds at the same N.*\n", first.scale, first.n, first.seed, fig08::PHI_I_SUPERBALL)?;
+    writeln!(w, "| shape | protocol | N_s | φ_J | z_J | order of the thermalised state | order of the packing |")?;
+    writeln!(w, "|---|---|---|---|---|---|---|")?;
+    for e in fig08::shapes() {
+        let name = if fig08::nematic(&e) { "S2" } else { "C4" };
+        for r in rows.iter().filter(|r| r.entry() == e) {
+            let thermal = if fig08::nematic(&e) {
+                r.s2_thermal
+            } else {
+                r.c4_thermal
+            };
+            writeln!(
+                w,
+                "| {} | {} | {} | {:.4} | {:.3} | {} | {name} = {:.3} |",
+                fig08::label(&e),
+                r.protocol,
+                r.mc_sweeps.map_or("–".into(), |s| s.to_string()),
+                r.phi,
+                r.z,
+                thermal.map_or("–".into(), |t| format!("{name} = {t:.3}")),
+                r.order()
+            )?;
+        }
+    }
+    writeln!(w)?;
+    for e in fig08::shapes() {
+        let name = if fig08::nematic(&e) { "S2" } else { "C4" };
+        let p2: Vec<&fig08::Row> = rows
+            .iter()
+            .filter(|r| r.entry() == e && r.protocol == 2)
+            .collect();
+        let p1: Vec<&fig08::Row> = rows
+            .iter()
+            .filter(|r| r.entry() == e && r.protocol == 1)
+            .collect();
+        if p2.is_empty() || p1.is_empty() {
+            continue;
+        }
+        let best = p2
+            .iter()
+            .max_by(|a, b| a.order().total_cmp(&b.order()))
+            .expect("non-empty");
+        let p1_order = p1.iter().map(|r| r.order()).sum::<f64>() / p1.len() as f64;
+        let p1_phi = p1.iter().map(|r| r.phi).sum::<f64>() / p1.len() as f64;
+        let (xs, ys): (Vec<f64>, Vec<f64>) = p2.iter().map(|r| (r.order(), r.phi)).unzip();
+        writeln!(
+            w,
+            "- **{}**: Protocol 1 mean {name} = {p1_order:.3} at φ_J = {p1_phi:.4}; the most ordered Protocol 2 packing has {name} = {:.3} (N_s = {}) at φ_J = {:.4} ({}). Over the Protocol 2 series the correlation of φ_J with {name} is {:.2}.",
+            fig08::label(&e),
+            best.order(),
+            best.mc_sweeps.unwrap_or(0),
+            best.phi,
+            if best.order() > 0.7 { "above the paper's 0.7" } else { "**below the paper's 0.7**" },
+            correlation(&xs, &ys)
+        )?;
+    }
+    writeln!(w, "\nAt this N the order reached depends on the chain: a small box crystallises or aligns as a whole, and the most ordered packing need not be the longest chain's. The paper's φ_i, N_s and box are not known beyond \"φ_i ∼ 0.55\"; docs/decisions/0001-protocol2-monte-carlo.md records the N = 400 chains tried.\n")?;
+    Ok(())
+}
+
+fn fig11(ctx: &Context, w: &mut String) -> Result<()> {
+    use super::figures::fig08;
+    use super::figures::fig11::CountRow;
+    let counts: Vec<CountRow> = read_csv(&ctx.table("fig11"))?;
+    let rows = fig08::read_table(ctx)?;
+    writeln!(
+        w,
+        "## Fig. 11: coordination and quartic modes of Protocol 2 packings\n"
+    )?;
+    writeln!(w, "![Fig. 11](../figures/fig11.png)\n")?;
+    writeln!(w, "> Paper: \"The coordination number in these systems (z_J → 10) is much larger than that for packings generated using Protocol 1.\" (b): three p = 1.5 Protocol 2 packings with z_J = 8.205, 9.08 and 9.785; the inset: \"even with significant orientational order, N_c = N_c^iso − N_q\", no redundant contacts.\n")?;
+    let p1 = |e: &super::catalogue::Entry| {
+        let z: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.protocol == 1 && r.entry() == *e)
+            .map(|r| r.z)
+            .collect();
+        (!z.is_empty()).then(|| z.iter().sum::<f64>() / z.len() as f64)
+    };
+    writeln!(w, "| shape | N_s | φ_J | z_J (Protocol 1 mean) | N_c | N_c^iso | N_q ΔU(δ) | N_q rank J | N_c = N_c^iso − N_q (ΔU / rank) |")?;
+    writeln!(w, "|---|---|---|---|---|---|---|---|---|")?;
+    let (mut ok_a, mut ok_b) = (0, 0);
+    for r in &counts {
+        let e = super::catalogue::Entry::new(r.p, r.w1, r.w2);
+        let a = r.n_contacts as i64 == r.n_contacts_iso as i64 - r.n_quartic_perturbation as i64;
+        let b = r.n_contacts as i64 == r.n_contacts_iso as i64 - r.n_quartic_rank;
+        ok_a += a as usize;
+        ok_b += b as usize;
+        let yes = |x: bool| if x { "yes" } else { "**no**" };
+        writeln!(
+            w,
+            "| {} | {} | {:.4} | {:.3} ({}) | {} | {} | {} | {} | {} / {} |",
+            fig08::label(&e),
+            r.mc_sweeps,
+            r.phi,
+            r.z,
+            p1(&e).map_or("–".into(), |z| format!("{z:.3}")),
+            r.n_contacts,
+            r.n_contacts_iso,
+            r.n_quartic_perturbation,
+            r.n_quartic_rank,
+            yes(a),
+            yes(b)
+        )?;
+    }
+    let zmax = counts.iter().map(|r| r.z).fold(f64::NEG_INFINITY, f64::max);
+    writeln!(
+        w,
+        "\nThe relation holds for {ok_b} of {} Protocol 2 packings by the rank count and for {ok_a} by the perturbation count (ΔU(δ) classifies a mode from the energy along it, which finite differences blur where quartic and quadratic stiffnesses meet). The largest z_J is {zmax:.3}, against the paper's z_J → 10.\n",
+        counts.len()
+    )?;
     Ok(())
 }
 

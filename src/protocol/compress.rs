@@ -536,7 +536,8 @@ pub fn relax(
     unreachable!("the loop returns at round ROUNDS")
 }
 
-fn set_phi(system: &mut System, phi: f64) {
+/// Sets the box so that the packing fraction is `phi`, scaling the centres affinely.
+pub(crate) fn set_phi(system: &mut System, phi: f64) {
     let l = (system.n() as f64 * system.shape.volume() / phi).cbrt();
     system.rescale_box(l).expect("positive box length");
 }

@@ -108,6 +108,8 @@ pub enum McError {
     BoxTooSmall { length: f64, reach: f64 },
     #[error("need at least 2 particles, got {0}")]
     TooFew(usize),
+    #[error("the hard-particle compression stalled at φ = {phi:.4} after {sweeps} sweeps, short of φ = {target:.4}: that is at or above jamming for this shape (choose φ below the shape's Protocol 1 φ_J)")]
+    Stalled { phi: f64, target: f64, sweeps: u64 },
     #[error("invalid Monte Carlo parameters: {0}")]
     BadParams(String),
     #[error("invalid Monte Carlo state: {0}")]
@@ -669,6 +671,127 @@ impl HardMc {
             }
         }
         true
+    }
+
+    /// Compresses the box to side `length` by hard-particle Monte Carlo, from the current
+    /// (more dilute) state: a sweep (steps tuned as in the tuning phase), then the centres
+    /// scaled by s = 1 − (1 − 1/η_min)/2 with η_min a certified lower bound of the pairs' η,
+    /// which at least halves the closest pair's gap (scaling the
+    /// centres by s scales every η by s), until the box reaches `length`. These sweeps come
+    /// before the chain's own (they are not counted in [`HardMc::sweeps`]); the fluid is close
+    /// to equilibrium at every density on the way, with step sizes to match. Returns the
+    /// sweeps it took. Fails when the compression stalls (a cycle that gains less than 1e-7
+    /// in length, 200 times in a row: the state is jamming below the target) or takes more
+    /// than `max_sweeps`.
+    pub fn compress_to(&mut self, length: f64, max_sweeps: u64) -> Result<u64, McError> {
+        if !(length > 0.0 && length <= self.box_length()) {
+            return Err(McError::BadParams(format!(
+                "compression to box side {length} from {}",
+                self.box_length()
+            )));
+        }
+        if length < 2.0 * self.test.reach {
+            return Err(McError::BoxTooSmall {
+                length,
+                reach: self.test.reach,
+            });
+        }
+        let target_phi = self.phi() * (self.box_length() / length).powi(3);
+        let mut sweeps = 0;
+        let mut stalled = 0;
+        while self.box_length() > length {
+            if sweeps >= max_sweeps || stalled >= 200 {
+                return Err(McError::Stalled {
+                    phi: self.phi(),
+                    target: target_phi,
+                    sweeps,
+                });
+            }
+            for _ in 0..self.n() {
+                self.trial(true);
+            }
+            sweeps += 1;
+            if sweeps.is_multiple_of(self.params.tune_every) {
+                self.retune();
+            }
+            let cap = self.box_length() / length;
+            let eta_min = self.eta_min_bound(cap).max(1.0);
+            let s = (1.0 - 0.5 * (1.0 - 1.0 / eta_min)).max(length / self.box_length());
+            stalled = if 1.0 - s < 1e-7 { stalled + 1 } else { 0 };
+            self.rescale(s * self.box_length());
+        }
+        self.window = [0; 4];
+        Ok(sweeps)
+    }
+
+    /// A certified lower bound of the smallest η over all pairs, or `cap` if every pair is
+    /// certainly above it: per pair the best of its separating-plane bounds (the centre line,
+    /// its last contact normal) and, where those leave it a candidate for the smallest, its
+    /// contact solve (whose normal is kept). A pair the solver cannot settle counts as touching (η = 1), counted.
+    fn eta_min_bound(&mut self, cap: f64) -> f64 {
+        let mut best = cap;
+        for i in 0..self.n() {
+            let pi = self.poses[i];
+            for k in self.grid.around(self.grid.of[i]) {
+                for &j in &self.grid.members[k] {
+                    let j = j as usize;
+                    if j <= i {
+                        continue;
+                    }
+                    let pj = &self.poses[j];
+                    let d = self.test.min_image(&(pi.center - pj.center));
+                    if d.norm_squared() >= (self.test.reach * best).powi(2) {
+                        continue;
+                    }
+                    if self.test.shape.is_sphere() {
+                        best = best.min(d.norm() / self.test.reach);
+                        continue;
+                    }
+                    let (key, sign) = pair_key(i, j);
+                    let cached = self.normals.get(&key).map(|n| n * sign);
+                    let mut lb = self.test.plane_bound(&pi, pj, &d, &d);
+                    if let Some(n) = cached {
+                        lb = lb.max(self.test.plane_bound(&pi, pj, &d, &n));
+                    }
+                    lb *= 1.0 - PLANE_MARGIN;
+                    // only a pair that could be the closest needs its exact η
+                    if lb < best {
+                        let mut normal = cached;
+                        match self.test.eta_below(
+                            &pi,
+                            pj,
+                            &d,
+                            best,
+                            &mut normal,
+                            &mut self.stats.solves,
+                        ) {
+                            Ok(None) => lb = best,
+                            Ok(Some((eta, tol))) => lb = eta * (1.0 - tol),
+                            Err(()) => {
+                                self.stats.unsettled_pairs += 1;
+                                lb = 1.0;
+                            }
+                        }
+                        if let Some(n) = normal {
+                            self.normals.insert(key, n * sign);
+                        }
+                    }
+                    best = best.min(lb);
+                }
+            }
+        }
+        best
+    }
+
+    /// Sets the box side to `length`, scaling the centres (and rebuilding the grid).
+    fn rescale(&mut self, length: f64) {
+        let s = length / self.box_length();
+        self.test.pbc = PeriodicBox::new(length).expect("a positive box side");
+        for p in &mut self.poses {
+            *p = p.with_center(self.test.pbc.wrap(&(p.center * s)));
+        }
+        let centers: Vec<Vector3<f64>> = self.poses.iter().map(|p| p.center).collect();
+        self.grid = Grid::new(length, self.test.reach, &centers);
     }
 
     /// Forgets the normals of pairs that have moved out of reach once there are more than 16

@@ -1,20 +1,23 @@
-//! Protocol 2's start (section 2.2): an overlap-free configuration at the intermediate packing
-//! fraction φ_i, thermalised by N_s sweeps of hard-particle Monte Carlo ([`super::mc`]), which
-//! then goes to Protocol 1's compression in place of the random dilute state.
+//! Protocol 2's start (section 2.2): a hard-particle configuration at the intermediate packing
+//! fraction φ_i, thermalised by N_s sweeps of Monte Carlo ([`super::mc`]), which then goes to
+//! Protocol 1's compression in place of the random dilute state.
 //!
-//! Getting to φ_i: Protocol 1's random dilute start (or a random start at φ_i itself when
-//! φ_i is that dilute) is compressed with the soft potential in Protocol 1's fast steps to
-//! slightly past φ_i, each step minimised to U/N < U_tol, and then expanded affinely to φ_i.
-//! Scaling the centres by s scales every pair's η by s (η is a scale factor of the particles
-//! about their own centres), so the expansion removes the remaining overlaps (1 − η ≲ 1e-4)
-//! exactly when s ≥ (1 + margin)/η_min; the MC checks the result from scratch.
+//! Getting to φ_i: Protocol 1's random dilute start is compressed with the soft potential to
+//! 0.9 φ_i (each step minimised, the last overlaps removed exactly by a tiny affine
+//! expansion), and from there by the Monte Carlo itself ([`HardMc::compress_to`]): sweeps
+//! alternate with affine compressions that halve the closest pair's gap, so the state reaching
+//! φ_i has relaxed as a fluid, with step sizes that fit it. The soft compression alone, all
+//! the way to φ_i, leaves near-contacts everywhere: the steps tuned there came out 10 times
+//! too small and the chain had not relaxed after 2·10⁴ sweeps (oblate w = 0.3, N = 400); the
+//! Monte Carlo compression alone is limited by the closest of N²/2 pairs and took over 2·10⁴
+//! sweeps from φ = 0.1. Above the shape's jamming density either stage stops with an error.
 //!
 //! The chain's checkpoints go to the content-addressed cache under the chain's identity and
 //! sweep count ([`chain_key`]): a request for more sweeps of the same chain continues from the
 //! longest cached prefix (the chain is a pure function of its identity), and an interrupted
 //! chain from its last checkpoint.
 
-use super::compress::{relax, Protocol1Params, ProtocolError};
+use super::compress::{relax, set_phi, Protocol1Params, ProtocolError};
 use super::init::{random_dilute, InitError};
 use super::mc::{HardMc, McError, McParams, McState};
 use crate::energy::System;
@@ -36,18 +39,13 @@ pub struct ThermalParams {
 /// Sweeps between two checkpoints of a chain in the cache.
 pub const CHECKPOINT_SWEEPS: u64 = 1000;
 
-/// Overlap left after the expansion to φ_i: every pair ends with η ≥ 1 + this.
-const EXPANSION_MARGIN: f64 = 1e-9;
-
 /// Why no thermalised start could be made.
 #[derive(Debug, thiserror::Error)]
 pub enum ThermalError {
     #[error("φ_i = {0} must be in (0, 1)")]
     BadPhi(f64),
-    #[error("φ_i = {phi_i} is at or above jamming onset for this shape: the soft compression jammed at φ = {phi:.6} (choose φ_i below the shape's Protocol 1 φ_J)")]
-    Jammed { phi_i: f64, phi: f64 },
-    #[error("no overlap-free start at φ_i = {phi_i}: {why}")]
-    NoStart { phi_i: f64, why: String },
+    #[error("the soft compression jammed at φ = {phi:.6}, short of φ_i: φ_i is at or above jamming onset for this shape (choose φ_i below the shape's Protocol 1 φ_J)")]
+    Jammed { phi: f64 },
     #[error(transparent)]
     Init(#[from] InitError),
     #[error(transparent)]
@@ -115,57 +113,90 @@ fn chain_id<'a>(
     }
 }
 
-/// An overlap-free configuration of `n` particles at exactly `phi_i` (module docs).
-pub fn overlap_free_at(
+/// Sweeps the compression to φ_i may take before it is given up.
+pub const MAX_COMPRESSION_SWEEPS: u64 = 200_000;
+
+/// Fraction of φ_i reached by the soft compression; the Monte Carlo compresses the rest.
+pub const SOFT_FRACTION: f64 = 0.9;
+
+/// A hard-particle chain at exactly `phi_i`, before its first sweep (module docs): Protocol 1's
+/// random dilute start, compressed with the soft potential to [`SOFT_FRACTION`] φ_i, then by
+/// Monte Carlo ([`HardMc::compress_to`]) to φ_i. A φ_i below Protocol 1's initial φ is a
+/// random start there.
+pub fn start_at(
     shape: &Shape,
     n: usize,
     phi_i: f64,
     seed: u64,
     params: &Protocol1Params,
-) -> Result<System, ThermalError> {
+    mc: McParams,
+) -> Result<HardMc, ThermalError> {
     if !(phi_i > 0.0 && phi_i < 1.0) {
         return Err(ThermalError::BadPhi(phi_i));
     }
-    if phi_i <= params.phi_init {
-        return Ok(random_dilute(shape, n, phi_i, seed)?);
+    let system = if phi_i <= params.phi_init {
+        random_dilute(shape, n, phi_i, seed)?
+    } else {
+        soft_start(
+            shape,
+            n,
+            (SOFT_FRACTION * phi_i).max(params.phi_init),
+            seed,
+            params,
+        )?
+    };
+    let mut chain = HardMc::new(
+        *shape,
+        system.pbc.length(),
+        &system.centers,
+        &system.orient,
+        seed,
+        mc,
+    )?;
+    let length = (n as f64 * shape.volume() / phi_i).cbrt();
+    if length < chain.box_length() {
+        chain.compress_to(length, MAX_COMPRESSION_SWEEPS)?;
     }
+    Ok(chain)
+}
+
+/// Overlap left after the soft start's expansion: every pair ends with η ≥ 1 + this.
+const EXPANSION_MARGIN: f64 = 1e-9;
+
+/// An overlap-free configuration at exactly `phi`: Protocol 1's dilute start compressed with
+/// the soft potential in its fast steps to φ(1 + 1e-3), each step minimised to U/N < U_tol,
+/// then expanded affinely to φ. Scaling the centres by s scales every pair's η by s (η scales
+/// the particles about their own centres), so the expansion removes the residual overlaps
+/// (1 − η ≲ 1e-4) exactly when s η_min ≥ 1 + margin.
+fn soft_start(
+    shape: &Shape,
+    n: usize,
+    phi: f64,
+    seed: u64,
+    params: &Protocol1Params,
+) -> Result<System, ThermalError> {
     let mut system = random_dilute(shape, n, params.phi_init, seed)?;
-    // past φ_i by 1e-3 relative: the residual overlaps at U/N < U_tol need far less room
-    let target = phi_i * (1.0 + 1e-3);
-    let mut phi = system.phi();
+    let target = phi * (1.0 + 1e-3);
+    let mut at = system.phi();
     loop {
         let r = relax(&mut system, params, None)?;
         if r.jammed {
-            return Err(ThermalError::Jammed {
-                phi_i,
-                phi: system.phi(),
-            });
+            return Err(ThermalError::Jammed { phi: system.phi() });
         }
-        if phi >= target {
+        if at >= target {
             break;
         }
-        phi = (phi + params.fast_delta_phi).min(target);
-        set_phi(&mut system, phi);
+        at = (at + params.fast_delta_phi).min(target);
+        set_phi(&mut system, at);
     }
     let contacts = system.contacts().map_err(ProtocolError::from)?;
     let eta_min = contacts.iter().map(|c| c.eta).fold(1.0, f64::min);
-    let s = (target / phi_i).cbrt();
-    if s * eta_min < 1.0 + EXPANSION_MARGIN {
-        return Err(ThermalError::NoStart {
-            phi_i,
-            why: format!(
-                "after the soft compression the deepest overlap has η = {eta_min}, more than the expansion to φ_i removes"
-            ),
-        });
+    if (target / phi).cbrt() * eta_min < 1.0 + EXPANSION_MARGIN {
+        return Err(ThermalError::Jammed { phi: system.phi() });
     }
-    set_phi(&mut system, phi_i);
+    set_phi(&mut system, phi);
     system.wrap_centers();
     Ok(system)
-}
-
-fn set_phi(system: &mut System, phi: f64) {
-    let l = (system.n() as f64 * system.shape.volume() / phi).cbrt();
-    system.rescale_box(l).expect("positive box length");
 }
 
 /// The thermalised chain after `thermal.sweeps` sweeps: from the cache's longest prefix of the
@@ -216,15 +247,7 @@ pub fn thermalise(
     let mut mc = match &resumed {
         Some(state) => HardMc::resume(state, thermal.mc)?,
         None => {
-            let start = overlap_free_at(shape, n, thermal.phi_i, seed, params)?;
-            let mc = HardMc::new(
-                *shape,
-                start.pbc.length(),
-                &start.centers,
-                &start.orient,
-                seed,
-                thermal.mc,
-            )?;
+            let mc = start_at(shape, n, thermal.phi_i, seed, params, thermal.mc)?;
             if let Some(c) = cache {
                 save(c, &mc.state(), &mut stored)?;
             }
