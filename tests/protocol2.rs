@@ -202,3 +202,27 @@ fn protocol2_packing_records_its_thermal_start() {
     assert!(cached);
     assert_eq!(q.particles, p.particles);
 }
+
+/// A φ_i above jamming is a deterministic failure of the request: reported, and recorded in
+/// the cache like a packing, so the next run does not recompute it.
+#[test]
+fn protocol2_above_jamming_is_a_recorded_failure() {
+    let shape = Shape::sphere(1.0).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::new(dir.path());
+    let req = PackRequest {
+        shape: shape.spec(),
+        n: 32,
+        seed: 1,
+        params: Protocol1Params::for_shape(&shape),
+        thermal: Some(ThermalParams {
+            phi_i: 0.8,
+            sweeps: 10,
+            mc: McParams::for_shape(&shape),
+        }),
+    };
+    let first = pack_cached(&cache, &req, |_| {}).unwrap_err().to_string();
+    assert!(first.contains("jamming onset"), "{first}");
+    let again = pack_cached(&cache, &req, |_| {}).unwrap_err().to_string();
+    assert!(again.contains("recorded in the cache"), "{again}");
+}

@@ -123,7 +123,8 @@ pub fn run(args: McArgs) -> Result<ExitCode> {
     };
     let m = &t.mc;
     let st = m.stats();
-    let rate = |a: u64, n: u64| if n > 0 { a as f64 / n as f64 } else { 0.0 };
+    // acceptances of the production sweeps (null when all were tuning sweeps)
+    let rate = |a: u64, n: u64| (n > 0).then(|| a as f64 / n as f64);
     let (overlaps, unsettled_now) = m.overlaps_from_scratch();
     let orient: Vec<_> = m.poses().iter().map(|p| p.orientation).collect();
     let (s2, c4) = global_order(&shape, &orient);

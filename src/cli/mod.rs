@@ -50,7 +50,7 @@ pub enum Command {
     Pack(pack_cmd::PackArgs),
     /// Hard-particle NVT Monte Carlo at packing fraction φ: acceptances, βP/ρ, S2 and C4.
     Mc(mc_cmd::McArgs),
-    /// A figure of the paper (`3`, `5`, `6`, `12`, `all`, `list`): computes its table through
+    /// A figure of the paper (`3`–`6`, `8`, `9`, `11`–`14`, `all`, `list`): computes its table through
     /// the cache at --scale, or redraws it from data/, into figures/.
     Fig(fig_cmd::FigArgs),
     /// The reproduction report, paper/report.md, from the tables in data/.

@@ -396,6 +396,15 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                     .with_style(style.clone())
                     .with_prefix(format!("seed {seed}")),
             );
+            if let Some(t) = &thermal {
+                // the chain reports no steps: a ticking spinner until compression begins
+                bar.set_message(format!(
+                    "Protocol 2: {} Monte Carlo sweeps at φ_i = {} (continued from the cache if \
+                     a shorter run of the chain is there)",
+                    t.sweeps, t.phi_i
+                ));
+                bar.enable_steady_tick(std::time::Duration::from_millis(500));
+            }
             let req = PackRequest {
                 shape: shape.spec(),
                 n: args.n,

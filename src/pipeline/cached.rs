@@ -5,6 +5,7 @@
 use crate::io::{Cache, CacheError, CacheKey, Packing};
 use crate::protocol::compress::Progress;
 use crate::protocol::run::{pack_in, PackError, PackRequest};
+use crate::protocol::thermal::ThermalError;
 
 /// Why a request through the cache gave no packing.
 #[derive(Debug, thiserror::Error)]
@@ -65,6 +66,13 @@ pub fn pack_and_store(
         Err(PackError::Protocol(e)) => {
             cache.put(&failure_key(req)?, &e.to_string())?;
             Err(PackError::Protocol(e).into())
+        }
+        // the chain's own cache failed: an error of the cache, not a result
+        Err(PackError::Thermal(ThermalError::Cache(e))) => Err(e.into()),
+        // the thermalised start could not be made (φ_i above jamming, …): deterministic
+        Err(PackError::Thermal(e)) => {
+            cache.put(&failure_key(req)?, &e.to_string())?;
+            Err(PackError::Thermal(e).into())
         }
         Err(e) => Err(e.into()),
     }

@@ -53,8 +53,9 @@ pub struct McParams {
     pub rotation_fraction: f64,
     /// Production sweeps between two pressure samples (0: no pressure). Default 10.
     pub pressure_every: u64,
-    /// Largest relative volume compression ξ of the virtual-compression histogram. Default
-    /// 0.02 (centre distances 0.7% closer): small enough that the density of x is linear there.
+    /// Largest relative volume compression ξ of the virtual-compression histogram, at most
+    /// 0.025. Default 0.02 (centre distances 0.7% closer): small enough that the density of x
+    /// is linear there.
     pub pressure_xi_max: f64,
     /// Bins of that histogram. Default 10.
     pub pressure_bins: usize,
@@ -89,7 +90,7 @@ impl McParams {
             && self.target_acceptance < 1.0
             && (0.0..=1.0).contains(&self.rotation_fraction)
             && self.pressure_xi_max > 0.0
-            && self.pressure_xi_max < 0.5
+            && self.pressure_xi_max <= 0.025
             && self.pressure_bins >= 2;
         if ok {
             Ok(())
@@ -104,7 +105,7 @@ impl McParams {
 pub enum McError {
     #[error("the start has {overlaps} overlapping and {unsettled} unsettled pairs: a hard-particle chain needs an overlap-free start")]
     Overlapping { overlaps: usize, unsettled: usize },
-    #[error("box side {length} is less than twice the reach 2R = {reach} of a pair: a particle could meet two images of another (use more particles or a lower packing fraction)")]
+    #[error("box side {length} is less than 2.02 times the reach 2R = {reach} of a pair: a particle could meet two images of another (use more particles or a lower packing fraction)")]
     BoxTooSmall { length: f64, reach: f64 },
     #[error("need at least 2 particles, got {0}")]
     TooFew(usize),
@@ -194,7 +195,8 @@ impl PairTest {
         PairTest {
             shape,
             pbc,
-            reach: 2.0 * shape.bounding_radius(),
+            // rounded up: the bounding radius carries the rounding of its powers
+            reach: 2.0 * shape.bounding_radius() * (1.0 + 1e-12),
             core: 2.0 * r_in * (1.0 - 1e-12),
             settings: SolverSettings::default(),
         }
@@ -305,6 +307,11 @@ impl PairTest {
     }
 }
 
+/// The largest η the grid's neighbourhoods are complete for: every pair with η below it is in
+/// adjacent cells (cells are at least GRID_ETA · reach wide), which covers the pressure
+/// histogram (ξ_max ≤ 0.025: η < 1.0085).
+const GRID_ETA: f64 = 1.01;
+
 /// A cell grid over the box with cells at least the reach wide (one cell, all particles, when
 /// fewer than three fit a side); each cell's members in increasing order.
 #[derive(Clone, Debug)]
@@ -319,7 +326,10 @@ struct Grid {
 
 impl Grid {
     fn new(length: f64, reach: f64, centers: &[Vector3<f64>]) -> Grid {
-        let m = (length / reach).floor() as usize;
+        // wide enough for the pressure histogram's pairs (η < GRID_ETA), and no more cells
+        // than a few per particle (a dilute box would otherwise allocate m³ empty cells)
+        let most = (2.0 * (centers.len() as f64).cbrt()).ceil().max(3.0) as usize;
+        let m = ((length / (reach * GRID_ETA)).floor() as usize).min(most);
         let m = if m >= 3 { m } else { 1 };
         let mut g = Grid {
             m,
@@ -436,7 +446,7 @@ impl HardMc {
         let pbc = PeriodicBox::new(box_length)
             .map_err(|_| McError::BadState(format!("box side {box_length}")))?;
         let test = PairTest::new(shape, pbc);
-        if box_length < 2.0 * test.reach {
+        if box_length < 2.0 * test.reach * GRID_ETA {
             return Err(McError::BoxTooSmall {
                 length: box_length,
                 reach: test.reach,
@@ -690,7 +700,7 @@ impl HardMc {
                 self.box_length()
             )));
         }
-        if length < 2.0 * self.test.reach {
+        if length < 2.0 * self.test.reach * GRID_ETA {
             return Err(McError::BoxTooSmall {
                 length,
                 reach: self.test.reach,
@@ -714,11 +724,25 @@ impl HardMc {
             if sweeps.is_multiple_of(self.params.tune_every) {
                 self.retune();
             }
-            let cap = self.box_length() / length;
-            let eta_min = self.eta_min_bound(cap).max(1.0);
-            let s = (1.0 - 0.5 * (1.0 - 1.0 / eta_min)).max(length / self.box_length());
-            stalled = if 1.0 - s < 1e-7 { stalled + 1 } else { 0 };
-            self.rescale(s * self.box_length());
+            // with a margin: a pair at η = cap would touch after the full compression
+            let cap = self.box_length() / length * (1.0 + 4e-12);
+            let eta_min = self.eta_min_bound(cap);
+            let l = self.box_length();
+            // every pair certainly apart at the target: straight there; else s·η_min =
+            // (η_min + 1)/2 ≥ 1 + 1e-12 for every pair, and no compression when that cannot
+            // be kept
+            let next = if eta_min >= cap {
+                length
+            } else if eta_min < 1.0 + 2e-12 {
+                l
+            } else {
+                ((1.0 - 0.5 * (1.0 - 1.0 / eta_min)) * l).max(length)
+            };
+            stalled = if 1.0 - next / l < 1e-7 { stalled + 1 } else { 0 };
+            if next < l {
+                self.rescale(next);
+            }
+            self.prune_normals();
         }
         self.window = [0; 4];
         Ok(sweeps)
@@ -729,7 +753,7 @@ impl HardMc {
     /// its last contact normal) and, where those leave it a candidate for the smallest, its
     /// contact solve (whose normal is kept). A pair the solver cannot settle counts as touching (η = 1), counted.
     fn eta_min_bound(&mut self, cap: f64) -> f64 {
-        let mut best = cap;
+        let mut best = cap.min(self.horizon());
         for i in 0..self.n() {
             let pi = self.poses[i];
             for k in self.grid.around(self.grid.of[i]) {
@@ -766,7 +790,7 @@ impl HardMc {
                             &mut self.stats.solves,
                         ) {
                             Ok(None) => lb = best,
-                            Ok(Some((eta, tol))) => lb = eta * (1.0 - tol),
+                            Ok(Some((eta, tol))) => lb = eta * (1.0 - tol) - 32.0 * f64::EPSILON,
                             Err(()) => {
                                 self.stats.unsettled_pairs += 1;
                                 lb = 1.0;
@@ -781,6 +805,18 @@ impl HardMc {
             }
         }
         best
+    }
+
+    /// The η up to which the grid's neighbourhoods hold every pair: pairs in cells that are not
+    /// adjacent are at least a cell apart, and with one cell the minimum image is the only image
+    /// within half the box.
+    fn horizon(&self) -> f64 {
+        let reach = self.test.reach;
+        if self.grid.m >= 3 {
+            self.grid.cell / reach
+        } else {
+            0.5 * self.box_length() / reach
+        }
     }
 
     /// Sets the box side to `length`, scaling the centres (and rebuilding the grid).
@@ -878,8 +914,10 @@ impl HardMc {
                         Ok(None) => {}
                         Ok(Some((eta, _))) => {
                             let x = (1.0 - eta.powi(-3)).max(0.0);
-                            let b = ((x / width) as usize).min(bins - 1);
-                            counts[b] += 1;
+                            let b = (x / width) as usize;
+                            if b < bins {
+                                counts[b] += 1;
+                            }
                         }
                         Err(()) => self.stats.unsettled_pairs += 1,
                     }

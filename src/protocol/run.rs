@@ -70,18 +70,26 @@ pub fn pack_in(
             let t = thermalise(&shape, req.n, req.seed, &req.params, thermal, cache, |_| {})?;
             let system = t.system();
             let (s2, c4) = global_order(&shape, &system.orient);
-            let st = t.mc.stats();
-            let rate = |a: u64, n: u64| if n > 0 { a as f64 / n as f64 } else { 0.0 };
             extra.insert("s2_thermal".into(), s2.into());
             extra.insert("c4_thermal".into(), c4.into());
-            extra.insert(
-                "mc_acceptance_translation".into(),
-                rate(st.translation_accepted, st.translation_trials).into(),
-            );
-            extra.insert(
-                "mc_acceptance_rotation".into(),
-                rate(st.rotation_accepted, st.rotation_trials).into(),
-            );
+            let st = t.mc.stats();
+            // acceptances of the production chain (none when every sweep was a tuning one)
+            for (key, acc, trials) in [
+                (
+                    "mc_acceptance_translation",
+                    st.translation_accepted,
+                    st.translation_trials,
+                ),
+                (
+                    "mc_acceptance_rotation",
+                    st.rotation_accepted,
+                    st.rotation_trials,
+                ),
+            ] {
+                if trials > 0 {
+                    extra.insert(key.into(), (acc as f64 / trials as f64).into());
+                }
+            }
             extra.insert("mc_unsettled_pairs".into(), st.unsettled_pairs.into());
             if let Some((z, _)) = t.mc.compressibility() {
                 extra.insert("mc_compressibility".into(), z.into());

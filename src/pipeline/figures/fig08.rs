@@ -85,10 +85,14 @@ pub fn sweeps(scale: Scale) -> Vec<u64> {
     }
 }
 
-/// Protocol 2 requests, one list per N_s of [`sweeps`] (seed [`survey::SEED`]).
+/// Protocol 2 requests, one list per N_s of [`sweeps`] (seed [`survey::SEED`]). The chains
+/// tune their steps for half the shortest N_s, so that every packing of the series comes from a
+/// chain with frozen steps.
 pub fn protocol2_requests(scale: Scale) -> Result<Vec<Vec<PackRequest>>> {
     let mut levels = Vec::new();
-    for s in sweeps(scale) {
+    let series = sweeps(scale);
+    let tune = series[0] / 2;
+    for s in series {
         let mut level = Vec::new();
         for e in shapes() {
             let shape = e.shape()?;
@@ -100,7 +104,10 @@ pub fn protocol2_requests(scale: Scale) -> Result<Vec<Vec<PackRequest>>> {
                 thermal: Some(ThermalParams {
                     phi_i: phi_i(&e),
                     sweeps: s,
-                    mc: McParams::for_shape(&shape),
+                    mc: McParams {
+                        tune_sweeps: tune,
+                        ..McParams::for_shape(&shape)
+                    },
                 }),
             });
         }
@@ -225,15 +232,20 @@ fn entry_of(req: &PackRequest) -> Entry {
         .expect("the stage's requests are of its shapes")
 }
 
-fn compute(ctx: &Context) -> Result<Computed> {
+/// Makes the Protocol 2 packings of the series in order of N_s (each level's shapes in
+/// parallel), so that each chain continues from its shorter run's checkpoint in the cache
+/// instead of being computed several times at once; returns all the requests.
+pub fn run_series(ctx: &Context) -> Result<Vec<PackRequest>> {
     let levels = protocol2_requests(ctx.scale)?;
-    // the series in order of N_s, so that each chain continues from its shorter run's
-    // checkpoint in the cache instead of being computed twice at once
     for (k, level) in levels.iter().enumerate() {
-        let label = format!("fig8 N_s {} of {}", k + 1, levels.len());
+        let label = format!("Protocol 2, N_s {} of {}", k + 1, levels.len());
         batch::run(&label, level, &ctx.cache, ctx.shard, ctx.progress)?;
     }
-    let mut reqs: Vec<PackRequest> = levels.into_iter().flatten().collect();
+    Ok(levels.into_iter().flatten().collect())
+}
+
+fn compute(ctx: &Context) -> Result<Computed> {
+    let mut reqs = run_series(ctx)?;
     reqs.extend(protocol1_requests(ctx.scale)?);
     let scale = ctx.scale;
     survey::measure_table(ctx, "fig8", &reqs, |packings| {
@@ -354,7 +366,7 @@ pub fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// "scale paper: N = 400, Protocol 2 at φ_i = 0.6, N_s up to 100000".
+/// "scale paper: N = 400, Protocol 2 chains (seed 2019), N_s up to 100000".
 pub fn scale_note(rows: &[Row]) -> String {
     let max = rows.iter().filter_map(|r| r.mc_sweeps).max().unwrap_or(0);
     format!(

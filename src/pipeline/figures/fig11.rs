@@ -60,10 +60,7 @@ pub struct SpectrumRow {
 }
 
 fn compute(ctx: &Context) -> Result<Computed> {
-    let reqs: Vec<_> = fig08::protocol2_requests(ctx.scale)?
-        .into_iter()
-        .flatten()
-        .collect();
+    let reqs = fig08::run_series(ctx)?;
     let scale = ctx.scale;
     let mut spectra = Vec::new();
     let mut done = survey::measure_table(ctx, "fig11", &reqs, |packings| {
