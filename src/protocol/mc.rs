@@ -993,8 +993,16 @@ mod tests {
 
     #[test]
     fn grid_neighbourhood_covers_27_distinct_cells() {
-        let g = Grid::new(10.0, 2.0, &[Vector3::new(0.1, 0.1, 0.1)]);
-        assert_eq!(g.m, 5);
+        let lattice: Vec<Vector3<f64>> = (0..64)
+            .map(|k| Vector3::new((k % 4) as f64, ((k / 4) % 4) as f64, (k / 16) as f64) * 2.5)
+            .collect();
+        // cells at least 1.01 reach wide: 10 / 2.02 → 4 a side
+        let g = Grid::new(10.0, 2.0, &lattice);
+        assert_eq!(g.m, 4);
+        assert_eq!(g.members.iter().map(Vec::len).sum::<usize>(), 64);
+        // a dilute box: no more than 2 N^(1/3) cells a side (3 at least)
+        let g = Grid::new(1000.0, 2.0, &[Vector3::new(0.1, 0.1, 0.1)]);
+        assert_eq!(g.m, 3);
         let mut cells: Vec<usize> = g.around(0).collect();
         cells.sort_unstable();
         cells.dedup();
