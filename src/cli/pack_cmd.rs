@@ -136,7 +136,7 @@ pub struct PackArgs {
     precondition_refresh: usize,
     /// Force balance at which the step that ends the fast phase counts as past onset: its state is
     /// dropped, so this changes a packing only where its verdict differs from the full
-    /// minimisation's (README); 0 waits for --force-balance there too.
+    /// minimisation's (docs/decisions/0002); 0 waits for --force-balance there too.
     #[arg(long, default_value_t = BalanceTest::overshoot().force_balance_tol)]
     overshoot_balance: f64,
     /// Energy per particle above which --overshoot-balance applies; above --u-tol (unchecked

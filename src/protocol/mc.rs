@@ -738,7 +738,11 @@ impl HardMc {
             } else {
                 ((1.0 - 0.5 * (1.0 - 1.0 / eta_min)) * l).max(length)
             };
-            stalled = if 1.0 - next / l < 1e-7 { stalled + 1 } else { 0 };
+            stalled = if 1.0 - next / l < 1e-7 {
+                stalled + 1
+            } else {
+                0
+            };
             if next < l {
                 self.rescale(next);
             }

@@ -266,19 +266,12 @@ pub fn read_table(ctx: &Context) -> Result<Vec<Row>> {
 
 /// Symbol of each shape (Protocol 2 filled; Protocol 1's mean open with a cross) and colour.
 pub fn symbol(e: &Entry, protocol: u8) -> (Marker, RGBColor) {
-    let glyph = if nematic(e) {
-        Glyph::Square
+    let (glyph, k) = if nematic(e) {
+        (Glyph::Square, 0)
     } else if e.p < 1.4 {
-        Glyph::Diamond
+        (Glyph::Diamond, 1)
     } else {
-        Glyph::Circle
-    };
-    let k = if nematic(e) {
-        0
-    } else if e.p < 1.4 {
-        1
-    } else {
-        2
+        (Glyph::Circle, 2)
     };
     (
         Marker::new(glyph, protocol == 2, protocol == 1),

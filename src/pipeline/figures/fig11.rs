@@ -8,6 +8,7 @@
 //! non-trivial modes of the three packings of panel (b)).
 
 use super::fig08::{self, Row as PackingRow};
+use super::fig09::LAMBDA_FLOOR;
 use crate::analysis::report::{analyze, AnalyzeOptions};
 use crate::io_util::{read_csv, write_csv};
 use crate::pipeline::stage::{Computed, Context, Stage};
@@ -160,9 +161,6 @@ struct Fig11 {
     counts: Vec<CountRow>,
     spectra: Vec<SpectrumRow>,
 }
-
-/// λ below which a mode is drawn at the floor of panel (b): the finite-difference noise.
-const LAMBDA_FLOOR: f64 = 1e-10;
 
 impl Figure for Fig11 {
     fn size(&self) -> (u32, u32) {
