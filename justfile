@@ -13,11 +13,15 @@ test:
 fig5 *FLAGS:
     cargo run --release -- fig 5 {{FLAGS}}
 
+# Fig. 2: renderings of Protocol 1 packings of the caption's nine shapes.
+fig2 *FLAGS:
+    cargo run --release -- fig 2 {{FLAGS}}
+
 # Fig. 3: validation against Donev et al. and Jiao et al.
 fig3 *FLAGS:
     cargo run --release -- fig 3 {{FLAGS}}
 
-# Fig. 4: orientational order S2 and C4 of the Protocol 1 packings.
+# Fig. 4: orientational order S2 and C4 of the Protocol 1 packings; (b, c) rendered packings.
 fig4 *FLAGS:
     cargo run --release -- fig 4 {{FLAGS}}
 
@@ -25,9 +29,17 @@ fig4 *FLAGS:
 fig6 *FLAGS:
     cargo run --release -- fig 6 {{FLAGS}}
 
+# Fig. 8: orientational order of Protocol 2 packings; (b) rendered packings of both protocols.
+fig8 *FLAGS:
+    cargo run --release -- fig 8 {{FLAGS}}
+
 # Fig. 9: eigenvalues and translational fractions of the dynamical matrix.
 fig9 *FLAGS:
     cargo run --release -- fig 9 {{FLAGS}}
+
+# Fig. 11: z_J of Protocol 2 packings, spectra and the N_c = N_c^iso - N_q relation.
+fig11 *FLAGS:
+    cargo run --release -- fig 11 {{FLAGS}}
 
 # Fig. 12: the shape catalogue in the beta-A plane.
 fig12 *FLAGS:

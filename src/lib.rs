@@ -10,6 +10,7 @@
 //!   parameters and contact curvature of a packing.
 //! - [`pipeline`]: studies built on the engine (the contact-solver stability and speed charts).
 //! - [`plot`]: the shared plotting style (bundled font, PNG and SVG).
+//! - [`render`]: pictures of packings, the exact surfaces ray cast.
 //! - [`cli`]: the `superjam` command line.
 //! - [`io_util`]: atomic file writes and CSV tables.
 //!
@@ -27,6 +28,7 @@ pub mod minimize;
 pub mod pipeline;
 pub mod plot;
 pub mod protocol;
+pub mod render;
 
 /// Version of the numerical engine, part of every cache key: the crate version and a
 /// fingerprint of the numerical sources and dependency versions (see `build.rs`), so that any

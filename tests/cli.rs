@@ -460,3 +460,56 @@ fn pack_writes_files_and_prints_the_summary() {
         );
     }
 }
+
+#[test]
+fn render_draws_a_packing_and_refuses_bad_requests() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let packing = dir.path().join("p.json");
+    let (o, _, stderr) = pack_spheres(&cache, "4", &["--out", packing.to_str().unwrap()]);
+    assert!(o.status.success(), "{stderr}");
+    let png = dir.path().join("p.png");
+    let p = packing.to_str().unwrap();
+    let out = png.to_str().unwrap();
+    let (o, stdout, stderr) = superjam(
+        &[
+            "render", p, "--out", out, "--color", "contacts", "--size", "200x150", "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{stderr}");
+    let v = &json_lines(&stdout)[0];
+    assert!(num(v, "images") >= 16.0 && num(v, "coverage") > 0.1, "{v}");
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (200, 150));
+    for (args, says) in [
+        (vec!["--size", "0x100"], "--size"),
+        (vec!["--size", "100"], "WIDTHxHEIGHT"),
+        (vec!["--slab=-2"], "--slab"),
+        (vec!["--slab", "0"], "--slab"),
+    ] {
+        let mut a = vec!["render", p, "--out", out];
+        a.extend(args);
+        let (o, _, stderr) = superjam(&a, "");
+        assert_eq!(o.status.code(), Some(1), "{stderr}");
+        assert!(
+            stderr.contains(says) && !stderr.contains("panicked"),
+            "{stderr}"
+        );
+    }
+    // an unknown colour key is a usage error
+    let (o, _, stderr) = superjam(&["render", p, "--out", out, "--color", "rainbow"], "");
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    // an unreadable packing and a non-PNG output name
+    let junk = dir.path().join("junk.json");
+    std::fs::write(&junk, "{\"format_version\": 1, \"n\": ").unwrap();
+    let (o, _, stderr) = superjam(&["render", junk.to_str().unwrap(), "--out", out], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr.contains("junk.json") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    let (o, _, stderr) = superjam(&["render", p, "--out", "p.jpg"], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr.contains(".png"), "{stderr}");
+}

@@ -182,6 +182,49 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
         .collect();
     insta::assert_snapshot!("fig12", digest12);
 
+    // Figs. 2, 4(b, c) and 8(b): the rendered panels' packings and the pictures, locked by
+    // their numbers and by each picture's covered fraction and mean colour.
+    let mut dp = String::from("table panel protocol p w1 w2 n seed mc_sweeps phi z s2 c4 color\n");
+    for table in ["fig2", "fig4_panels", "fig8_panels"] {
+        let rows: Vec<superjam::pipeline::figures::gallery::PanelRow> =
+            superjam::io_util::read_csv(&c.table(table)).unwrap();
+        for r in &rows {
+            let packing = superjam::io::Packing::read(c.data_dir.join(&r.packing)).unwrap();
+            assert_eq!(packing.n, r.n);
+            dp.push_str(&format!(
+                "{table} {} {} {} {} {} {} {} {:?} {:.4} {:.3} {:.3} {:.3} {:?}\n",
+                r.panel,
+                r.protocol,
+                r.p,
+                r.w1,
+                r.w2,
+                r.n,
+                r.seed,
+                r.mc_sweeps,
+                r.phi,
+                r.z,
+                r.s2,
+                r.c4,
+                r.color
+            ));
+        }
+        let png = image::open(c.figures_dir.join(format!("{table}.png")))
+            .unwrap()
+            .to_rgb8();
+        let px = png.pixels().count() as f64;
+        let covered = png.pixels().filter(|p| p.0 != [255, 255, 255]).count() as f64 / px;
+        let mean = [0, 1, 2].map(|k| png.pixels().map(|p| p.0[k] as f64).sum::<f64>() / px);
+        dp.push_str(&format!(
+            "{table}.png {}x{} covered {covered:.3} mean rgb {:.0} {:.0} {:.0}\n",
+            png.width(),
+            png.height(),
+            mean[0],
+            mean[1],
+            mean[2]
+        ));
+    }
+    insta::assert_snapshot!("panels", dp);
+
     // a plot step reads only the tables: with the cache gone it still draws
     std::fs::remove_dir_all(c.cache.root()).unwrap();
     for s in stage::all() {

@@ -15,6 +15,7 @@ mod contact_cmd;
 mod fig_cmd;
 mod mc_cmd;
 mod pack_cmd;
+mod render_cmd;
 mod shape_cmd;
 mod speed_cmd;
 mod stability_cmd;
@@ -50,7 +51,7 @@ pub enum Command {
     Pack(pack_cmd::PackArgs),
     /// Hard-particle NVT Monte Carlo at packing fraction φ: acceptances, βP/ρ, S2 and C4.
     Mc(mc_cmd::McArgs),
-    /// A figure of the paper (`3`–`6`, `8`, `9`, `11`–`14`, `all`, `list`): computes its table through
+    /// A figure of the paper (`2`–`6`, `8`, `9`, `11`–`14`, `all`, `list`): computes its table through
     /// the cache at --scale, or redraws it from data/, into figures/.
     Fig(fig_cmd::FigArgs),
     /// The reproduction report, paper/report.md, from the tables in data/.
@@ -60,6 +61,9 @@ pub enum Command {
     /// Analysis of a packing: network, order, contact curvature; with --modes the dynamical
     /// matrix, its spectrum and the quartic-mode counts.
     Analyze(analyze_cmd::AnalyzeArgs),
+    /// A picture of a packing (PNG): the exact surfaces, coloured by orientation, local order or
+    /// contacts.
+    Render(render_cmd::RenderArgs),
 }
 
 impl Command {
@@ -77,6 +81,7 @@ impl Command {
             Command::Report(args) => fig_cmd::report(args),
             Command::CacheMerge(args) => cache_cmd::run(args),
             Command::Analyze(args) => analyze_cmd::run(args),
+            Command::Render(args) => render_cmd::run(args),
         }
     }
 }

@@ -61,7 +61,8 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
          all pairs\" is read as the standard per-particle Q-tensor (checked against freud).\n"
     )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
-    let sections: [(&str, Section); 10] = [
+    let sections: [(&str, Section); 11] = [
+        ("fig2", fig2),
         ("fig3", fig3),
         ("fig4", fig4),
         ("fig5", fig5),
@@ -130,6 +131,46 @@ fn pm(x: (f64, f64), digits: usize, seeds: usize) -> String {
 
 fn find(means: &[ShapeMean], p: f64, w1: f64, w2: f64) -> Option<&ShapeMean> {
     means.iter().find(|m| m.p == p && m.w1 == w1 && m.w2 == w2)
+}
+
+fn fig2(ctx: &Context, w: &mut String) -> Result<()> {
+    writeln!(w, "## Fig. 2: packings of nine shapes\n")?;
+    writeln!(w, "> Paper: \"Examples of nine static packings of superellipsoid particles with different shapes [...] (a) oblate ellipsoid (1,0.3,1), (b) prolate ellipsoid (1,1,3), (c) self-dual ellipsoid (1,0.8,1.25), (d) general ellipsoid (1,0.6,2.36), (e) superball (2,1,1), and four superellipsoids with (f) (0.75,0.4,1), (g) (0.85,0.7,2), (h) (1.5,0.5,1.5), and (i) (2,1,1.5).\"\n")?;
+    panels(ctx, w, "fig2", "Fig. 2")
+}
+
+/// The picture and table of a stage's rendered panels (`super::figures::gallery`).
+fn panels(ctx: &Context, w: &mut String, table: &str, name: &str) -> Result<()> {
+    use super::figures::gallery::PanelRow;
+    let rows: Vec<PanelRow> = crate::io_util::read_csv(&ctx.table(table))?;
+    let Some(first) = rows.first() else {
+        return Ok(());
+    };
+    writeln!(w, "![{name}](../figures/{table}.png)\n")?;
+    writeln!(w, "*Scale `{}`: N = {}; drawn by `superjam render` (exact surfaces, whole particles at wrapped centres); packings in `data/{table}/`.*\n", first.scale, first.n)?;
+    writeln!(
+        w,
+        "| panel | shape | protocol | seed | N_s | colour | φ_J | z_J | S2 | C4 |"
+    )?;
+    writeln!(w, "|---|---|---|---|---|---|---|---|---|---|")?;
+    for r in &rows {
+        writeln!(
+            w,
+            "| ({}) | {} | {} | {} | {} | {} | {:.4} | {:.3} | {:.3} | {:.3} |",
+            r.panel,
+            r.caption,
+            r.protocol,
+            r.seed,
+            r.mc_sweeps.map_or("–".into(), |s| s.to_string()),
+            serde_json::to_value(r.color)?.as_str().unwrap_or("?"),
+            r.phi,
+            r.z,
+            r.s2,
+            r.c4
+        )?;
+    }
+    writeln!(w)?;
+    Ok(())
 }
 
 fn fig3(ctx: &Context, w: &mut String) -> Result<()> {
@@ -336,6 +377,10 @@ fn fig4(ctx: &Context, w: &mut String) -> Result<()> {
 "
     )?;
     writeln!(w, "> Paper: \"(a) A scatter plot of the global nematic S2 and cubatic C4 order parameters for packings of superellipsoids generated via Protocol 1. [...] The vertical (horizontal) arrow indicates packings with increasingly flatter (cube-like) shapes. The inset shows a scatter plot of S2 versus the normalized aspect ratio β for the same data set.\" Text: many packings are disordered with S2 and C4 ∼ 1/√N ∼ 0.07; S2 increases as β decreases below 1; for β > 1, S2 is roughly independent of β; C4 increases as the shapes become cube-like (p > 1). Fig. 8's text: S2 and C4 < 0.1–0.2 for Protocol 1.\n")?;
+    if ctx.table("fig4_panels").exists() {
+        writeln!(w, "Panels (b) and (c), the paper's example packings coloured by local order: (b) p = 0.75, w = 0.3 with global S2 = 0.11, (c) superballs p = 2 with C4 = 0.37.\n")?;
+        panels(ctx, w, "fig4_panels", "Fig. 4(b, c)")?;
+    }
     writeln!(w, "{}\n", scale_line(&rows))?;
     let n = rows[0].n as f64;
     let (s2, _) = survey::mean_std(&rows.iter().map(|r| r.s2).collect::<Vec<_>>());
@@ -503,7 +548,8 @@ fn fig8(ctx: &Context, w: &mut String) -> Result<()> {
     let rows = fig08::read_table(ctx)?;
     writeln!(w, "## Fig. 8: orientational order of Protocol 2 packings\n")?;
     writeln!(w, "![Fig. 8](../figures/fig8.png)\n")?;
-    writeln!(w, "> Paper: \"We find that S2 and C4 < 0.1–0.2 for packings generated via Protocol 1. However, S2 and C4 can become larger than 0.7 for packings generated using Protocol 2. For all shapes studied, φ_J increases with increasing orientational order.\" Protocol 2 thermalises at φ_i ∼ 0.55 for N_s Monte Carlo steps before Protocol 1's compression. Panel (b) is a rendering (not drawn yet).\n")?;
+    writeln!(w, "> Paper: \"We find that S2 and C4 < 0.1–0.2 for packings generated via Protocol 1. However, S2 and C4 can become larger than 0.7 for packings generated using Protocol 2. For all shapes studied, φ_J increases with increasing orientational order.\" Protocol 2 thermalises at φ_i ∼ 0.55 for N_s Monte Carlo steps before Protocol 1's compression. Panel (b) shows example packings of both protocols.\n")?;
+    panels(ctx, w, "fig8_panels", "Fig. 8(b)")?;
     let Some(first) = rows.first() else {
         return Ok(());
     };

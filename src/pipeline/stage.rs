@@ -76,6 +76,7 @@ impl Stage {
 /// Every stage that exists, in figure order.
 pub fn all() -> Vec<Stage> {
     vec![
+        figures::fig02::stage(),
         figures::fig03::stage(),
         figures::fig04::stage(),
         figures::fig05::stage(),

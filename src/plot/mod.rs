@@ -17,7 +17,8 @@ pub const FONT: &str = "sans-serif";
 static FONT_BYTES: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+/// Registers the bundled font with plotters (once); every drawing calls it first.
+pub fn ensure_font() {
     REGISTER.call_once(|| {
         for style in [
             FontStyle::Normal,
@@ -50,7 +51,7 @@ pub fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
 
 /// Draws `fig` to `<dir>/<stem>.png` and `<dir>/<stem>.svg`, atomically. Returns both paths.
 pub fn save(fig: &impl Figure, dir: &Path, stem: &str) -> Result<(PathBuf, PathBuf)> {
-    register_font();
+    ensure_font();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let size = fig.size();
     let png = dir.join(format!("{stem}.png"));

@@ -2,10 +2,16 @@
 //! oblate ellipsoids w = 0.3 (nematic S2) and superballs p = 1.25 and 1.5 (cubatic C4), one
 //! chain per shape thermalised at φ_i for a series of N_s (each longer run continues the same
 //! chain from the cache), with the Protocol 1 means of the same shapes at the same N as crossed
-//! symbols. Panel (b) of the paper is a rendering of packings; its place is left marked.
+//! symbols.
+//!
+//! Panel (b) is `figures/fig8_panels.png` (table `fig8_panels.csv`): Protocol 1 (seed
+//! [`survey::SEED`]) against Protocol 2 (the longest chain, N_s the series' largest) for the
+//! oblate ellipsoids, coloured by local nematic order, and the p = 1.5 superballs, coloured by
+//! local cubatic order.
 //!
 //! The table `fig8.csv` holds both protocols (column `protocol`); Fig. 11 reads it too.
 
+use super::gallery::{self, PanelRow};
 use crate::geometry::order::global_order;
 use crate::io::Packing;
 use crate::io_util::read_csv;
@@ -19,6 +25,7 @@ use crate::protocol::compress::Protocol1Params;
 use crate::protocol::mc::McParams;
 use crate::protocol::run::PackRequest;
 use crate::protocol::thermal::ThermalParams;
+use crate::render::ColorKey;
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -248,7 +255,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
     let mut reqs = run_series(ctx)?;
     reqs.extend(protocol1_requests(ctx.scale)?);
     let scale = ctx.scale;
-    survey::measure_table(ctx, "fig8", &reqs, |packings| {
+    let mut done = survey::measure_table(ctx, "fig8", &reqs, |packings| {
         let mut rows = Vec::new();
         for (req, p) in reqs.iter().zip(packings) {
             if let Some(p) = p {
@@ -256,7 +263,56 @@ fn compute(ctx: &Context) -> Result<Computed> {
             }
         }
         Ok(rows)
-    })
+    })?;
+    let panels = panel_requests(ctx.scale)?;
+    let reqs: Vec<PackRequest> = panels.iter().map(|p| p.1.clone()).collect();
+    let more = survey::measure_table(ctx, "fig8_panels", &reqs, |packings| {
+        let mut kept = Vec::new();
+        for ((panel, req), p) in panels.iter().zip(packings) {
+            if let Some(p) = p {
+                let e = entry_of(req);
+                let protocol = if req.thermal.is_some() { 2 } else { 1 };
+                let (color, what) = if nematic(&e) {
+                    (ColorKey::LocalS2, "local S2")
+                } else {
+                    (ColorKey::LocalC4, "local C4")
+                };
+                let caption = format!("{}, Protocol {protocol}: {what}", label(&e));
+                kept.push((
+                    PanelRow::new(ctx, "fig8_panels", panel, &e, p, color, caption)?,
+                    p,
+                ));
+            }
+        }
+        gallery::keep(ctx, kept)
+    })?;
+    done.tables.extend(more.tables);
+    Ok(done)
+}
+
+/// Panel (b)'s packings: Protocol 1 and the longest Protocol 2 chain of the oblate ellipsoids
+/// (top) and the p = 1.5 superballs (bottom).
+fn panel_requests(scale: Scale) -> Result<Vec<(&'static str, PackRequest)>> {
+    let longest = protocol2_requests(scale)?
+        .pop()
+        .ok_or_else(|| anyhow!("no Protocol 2 series"))?;
+    let p1 = protocol1_requests(scale)?;
+    let shown = [shapes()[0], shapes()[2]];
+    let mut out = Vec::new();
+    for (k, e) in shown.iter().enumerate() {
+        let spec = e.shape()?.spec();
+        let first = p1
+            .iter()
+            .find(|r| r.shape == spec && r.seed == survey::SEED)
+            .ok_or_else(|| anyhow!("no Protocol 1 request of {}", e.name()))?;
+        let chain = longest
+            .iter()
+            .find(|r| r.shape == spec)
+            .ok_or_else(|| anyhow!("no Protocol 2 request of {}", e.name()))?;
+        out.push((["1", "3"][k], first.clone()));
+        out.push((["2", "4"][k], chain.clone()));
+    }
+    Ok(out)
 }
 
 /// The rows of `fig8.csv`.
@@ -374,7 +430,25 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
         return Err(anyhow!("data/fig8.csv has no rows"));
     }
     let (png, svg) = plot::save(&Fig8 { rows }, &ctx.figures_dir, "fig8")?;
-    Ok(vec![png, svg])
+    let panels: Vec<PanelRow> = read_csv(&ctx.table("fig8_panels"))?;
+    let title = match panels.first() {
+        Some(r) => format!(
+            "Fig. 8(b): Protocol 1 (left) and Protocol 2 (right) packings, scale {}, N = {}",
+            r.scale, r.n
+        ),
+        None => "Fig. 8(b)".into(),
+    };
+    let pictures = gallery::draw(ctx, "fig8_panels", &title, 2, 700, |r| match r.mc_sweeps {
+        Some(s) => format!(
+            "N_s = {s}: S2 = {:.2}, C4 = {:.2}, φ_J = {:.3}",
+            r.s2, r.c4, r.phi
+        ),
+        None => format!(
+            "seed {}: S2 = {:.2}, C4 = {:.2}, φ_J = {:.3}",
+            r.seed, r.s2, r.c4, r.phi
+        ),
+    })?;
+    Ok(vec![png, svg, pictures])
 }
 
 struct Fig8 {
@@ -383,7 +457,7 @@ struct Fig8 {
 
 impl Figure for Fig8 {
     fn size(&self) -> (u32, u32) {
-        (1500, 650)
+        (900, 650)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
@@ -391,11 +465,13 @@ impl Figure for Fig8 {
         DB::ErrorType: 'static,
     {
         let title = format!("Fig. 8 ({})", scale_note(&self.rows));
-        let root = root.titled(&title, plot::text(20)).map_err(err)?;
-        let panels = root.split_evenly((1, 2));
+        let root = root.titled(&title, plot::text(18)).map_err(err)?;
         let (x0, x1) = padded(self.rows.iter().map(|r| r.phi));
-        let mut a = ChartBuilder::on(&panels[0])
-            .caption("(a) order against φ_J", plot::text(18))
+        let mut a = ChartBuilder::on(&root)
+            .caption(
+                "(a) order against φ_J; (b): fig8_panels.png",
+                plot::text(18),
+            )
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(60)
@@ -404,24 +480,6 @@ impl Figure for Fig8 {
         super::style::axes(&mut a, "φ_J", "S2 (oblate) / C4 (superballs)")?;
         draw_protocols(&mut a, &self.rows, |r| (r.phi, r.order()))?;
         plot::legend(&mut a, SeriesLabelPosition::UpperLeft, 13)?;
-        let b = &panels[1];
-        b.draw(&Rectangle::new(
-            [(40, 60), (660, 560)],
-            ShapeStyle::from(&BLACK.mix(0.4)).stroke_width(1),
-        ))
-        .map_err(err)?;
-        b.draw(&Text::new(
-            "(b) renderings of Protocol 1 and 2 packings:",
-            (70, 280),
-            plot::text(18),
-        ))
-        .map_err(err)?;
-        b.draw(&Text::new(
-            "drawn by `superjam render` (not yet built)",
-            (70, 310),
-            plot::text(18),
-        ))
-        .map_err(err)?;
         Ok(())
     }
 }

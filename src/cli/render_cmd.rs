@@ -1,0 +1,155 @@
+//! `superjam render`: a picture of a packing file, the exact superellipsoid surfaces ray cast.
+
+use crate::io::Packing;
+use crate::render::{render, Boundary, ColorKey, Options, View, MAX_SIDE};
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ColorArg {
+    /// One colour.
+    None,
+    /// The nematic body axis's lab direction as RGB.
+    Orientation,
+    /// Local nematic order over contacting neighbours (as `analyze` computes it).
+    LocalS2,
+    /// Local cubatic order over contacting neighbours.
+    LocalC4,
+    /// Number of contacts of each particle.
+    Contacts,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ViewArg {
+    /// Along −(1, 1, 1), z up.
+    Iso,
+    /// Down the x axis, z up.
+    X,
+    /// Down the y axis, z up.
+    Y,
+    /// Down the z axis, y up.
+    Z,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum BoundaryArg {
+    /// Every periodic image reaching into the box, cut at its faces (the box looks full).
+    Clip,
+    /// Each particle once, whole, at its wrapped centre (as OVITO draws our XYZ export).
+    Wrap,
+}
+
+#[derive(Debug, Args)]
+#[command(
+    after_help = "Example:\n  superjam render packings/cube.json --out cube.png --color local-c4"
+)]
+pub struct RenderArgs {
+    /// Packing file (JSON, as written by `superjam pack`).
+    packing: PathBuf,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
+    /// Colour of each particle.
+    #[arg(long, value_enum, default_value_t = ColorArg::None)]
+    color: ColorArg,
+    /// Direction of the (orthographic) view.
+    #[arg(long, value_enum, default_value_t = ViewArg::Iso)]
+    view: ViewArg,
+    /// Particles crossing the box: cut at its faces, or drawn whole at wrapped centres.
+    #[arg(long, value_enum, default_value_t = BoundaryArg::Clip)]
+    boundary: BoundaryArg,
+    /// Show only a slab of this width (length units) through the box centre, normal to the view.
+    #[arg(long)]
+    slab: Option<f64>,
+    /// Image size in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1200x1200")]
+    size: String,
+    /// Print what the render did (images, ray tests, time) as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let parts: Vec<&str> = s.split(['x', 'X']).collect();
+    let [w, h] = parts.as_slice() else {
+        bail!("--size must be WIDTHxHEIGHT (e.g. 1200x1200), got {s:?}");
+    };
+    let side = |v: &str| -> Result<u32> {
+        let n: u32 = v
+            .trim()
+            .parse()
+            .with_context(|| format!("--size {s:?}: {v:?} is not a whole number of pixels"))?;
+        if !(16..=MAX_SIDE).contains(&n) {
+            bail!("--size {s:?}: each side must be in 16..={MAX_SIDE} pixels");
+        }
+        Ok(n)
+    };
+    Ok((side(w)?, side(h)?))
+}
+
+pub fn run(args: RenderArgs) -> Result<ExitCode> {
+    let (width, height) = parse_size(&args.size)?;
+    if let Some(s) = args.slab {
+        if !(s.is_finite() && s > 0.0) {
+            bail!("--slab must be a positive width, got {s}");
+        }
+    }
+    if args
+        .out
+        .extension()
+        .is_none_or(|e| !e.eq_ignore_ascii_case("png"))
+    {
+        bail!("--out must name a .png file, got {}", args.out.display());
+    }
+    let packing = Packing::read(&args.packing)
+        .with_context(|| format!("reading {}", args.packing.display()))?;
+    let key = match args.color {
+        ColorArg::None => ColorKey::None,
+        ColorArg::Orientation => ColorKey::Orientation,
+        ColorArg::LocalS2 => ColorKey::LocalS2,
+        ColorArg::LocalC4 => ColorKey::LocalC4,
+        ColorArg::Contacts => ColorKey::Contacts,
+    };
+    let opts = Options {
+        view: match args.view {
+            ViewArg::Iso => View::Iso,
+            ViewArg::X => View::X,
+            ViewArg::Y => View::Y,
+            ViewArg::Z => View::Z,
+        },
+        boundary: match args.boundary {
+            BoundaryArg::Clip => Boundary::Clip,
+            BoundaryArg::Wrap => Boundary::Wrap,
+        },
+        slab: args.slab,
+        width,
+        height,
+    };
+    let start = std::time::Instant::now();
+    let coloring = key.coloring(&packing)?;
+    let out = render(&packing, &coloring, &opts)?;
+    out.canvas.save_png(&args.out)?;
+    let wall = start.elapsed().as_secs_f64();
+    if args.json {
+        let mut v = serde_json::to_value(out.stats)?;
+        v["wall_s"] = wall.into();
+        v["out"] = args.out.display().to_string().into();
+        println!("{v}");
+    } else {
+        eprintln!(
+            "wrote {} ({width}x{height}, {} particle images, {:.2} s)",
+            args.out.display(),
+            out.stats.images,
+            wall
+        );
+    }
+    if out.stats.unconverged > 0 {
+        eprintln!(
+            "note: {} grazing rays reached the Newton iteration cap (drawn by the gauge test)",
+            out.stats.unconverged
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
