@@ -29,13 +29,18 @@ fn silhouettes_have_the_projected_area() {
     let l = 10.0;
     let side = 1000;
     let s = scale(l, side);
-    for (p, a, b) in [
-        (1.0, 2.0, 2.0),
-        (4.0, 2.0, 2.0),
-        (0.6, 3.0, 2.0),
-        (2.5, 1.0, 3.0),
+    // Round, cube-like, sharp-tipped, and at the largest aspect ratio (ASPECT_MAX seen side-on):
+    // the corners of the supported range.
+    let thin = 4.0 / superjam::geometry::ASPECT_MAX;
+    for (p, a, b, c) in [
+        (1.0, 2.0, 2.0, 1.0),
+        (4.0, 2.0, 2.0, 1.0),
+        (0.6, 3.0, 2.0, 1.0),
+        (2.5, 1.0, 3.0, 1.0),
+        (4.0, 4.0, thin, thin),
+        (0.6, 4.0, thin, 1.0),
     ] {
-        let shape = Shape::new(p, [a, b, 1.0]).unwrap();
+        let shape = Shape::new(p, [a, b, c]).unwrap();
         let pk = packing(&shape, l, &[Pose::at(Vector3::repeat(5.0))]);
         let opts = Options {
             view: View::Z,
