@@ -1,5 +1,6 @@
 //! `superjam cache-merge SRC… --into DST`: merges the packing caches of shards run apart (each
-//! entry checked before it is copied).
+//! entry checked before it is copied). Two entries of one key that differ only in their wall
+//! time are the same packing computed twice, not a conflict.
 
 use crate::io::Cache;
 use anyhow::{bail, Result};
@@ -26,10 +27,12 @@ pub fn run(args: CacheMergeArgs) -> Result<ExitCode> {
         }
         let s = dest.merge_from(&Cache::new(src))?;
         println!(
-            "{}: {} copied, {} already present, {} conflicting (kept), {} corrupt (skipped)",
+            "{}: {} copied, {} already present ({} of them with another wall time), {} \
+             conflicting (kept), {} corrupt (skipped)",
             src.display(),
             s.copied,
-            s.present,
+            s.present + s.present_timing_differs,
+            s.present_timing_differs,
             s.conflicts,
             s.corrupt
         );

@@ -205,7 +205,10 @@ pub struct MergeStats {
     pub copied: usize,
     /// Entries already present with the same bytes.
     pub present: usize,
-    /// Entries present with different bytes (kept, not overwritten).
+    /// Entries present that differ only in timing ([`TIMING_KEYS`]): the same result,
+    /// computed twice (kept, not overwritten).
+    pub present_timing_differs: usize,
+    /// Entries present with different results (kept, not overwritten).
     pub conflicts: usize,
     /// Corrupt source entries skipped.
     pub corrupt: usize,
@@ -381,6 +384,8 @@ impl Cache {
                     Ok(existing) if check_entry_hex(&existing, &hex).is_ok() => {
                         if existing == bytes {
                             stats.present += 1;
+                        } else if same_but_timing(&existing, &bytes, &hex) {
+                            stats.present_timing_differs += 1;
                         } else {
                             stats.conflicts += 1;
                         }
@@ -412,6 +417,35 @@ impl Cache {
                 source,
             }),
         }
+    }
+}
+
+/// Fields of a cached result that measure how long it took, not what it is: two entries that
+/// differ only in these hold the same result (the engine is deterministic, the clock is not).
+pub const TIMING_KEYS: [&str; 1] = ["wall_s"];
+
+/// Whether two intact entries of key `hex` hold the same JSON payload once every
+/// [`TIMING_KEYS`] field (at any depth) is removed.
+fn same_but_timing(a: &[u8], b: &[u8], hex: &str) -> bool {
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|k, _| !TIMING_KEYS.contains(&k.as_str()));
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let parse = |bytes: &[u8]| {
+        let payload = check_entry_hex(bytes, hex).ok()?;
+        let mut v: serde_json::Value = serde_json::from_slice(payload).ok()?;
+        strip(&mut v);
+        Some(v)
+    };
+    match (parse(a), parse(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => false,
     }
 }
 
@@ -804,5 +838,30 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names.len(), 1, "{names:?}");
+    }
+
+    /// Shards that computed the same packing twice agree in everything but the wall time: the
+    /// merge counts that as present, not as a conflict; any other difference is a conflict.
+    #[test]
+    fn merge_ignores_timing_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (
+            Cache::new(dir.path().join("a")),
+            Cache::new(dir.path().join("b")),
+        );
+        let entry = |phi: f64, wall: f64| serde_json::json!({"phi": phi, "summary": {"z": 6.0, "wall_s": wall}, "n": [1, 2]});
+        let (same, other) = (key("protocol1"), key("protocol2"));
+        a.put(&same, &entry(0.64, 1.5)).unwrap();
+        b.put(&same, &entry(0.64, 2.5)).unwrap();
+        a.put(&other, &entry(0.64, 1.5)).unwrap();
+        b.put(&other, &entry(0.65, 1.5)).unwrap();
+        let s = a.merge_from(&b).unwrap();
+        assert_eq!(
+            (s.copied, s.present, s.present_timing_differs, s.conflicts),
+            (0, 0, 1, 1)
+        );
+        // The destination keeps its own entry.
+        let kept: serde_json::Value = a.get(&same).unwrap().unwrap();
+        assert_eq!(kept["summary"]["wall_s"], 1.5);
     }
 }
