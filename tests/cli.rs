@@ -435,6 +435,16 @@ fn pack_writes_files_and_prints_the_summary() {
     assert!(std::fs::read_to_string(&lmp)
         .unwrap()
         .contains("Ellipsoids"));
+    let gsd = dir.path().join("p.gsd");
+    assert!(run(&["--out", gsd.to_str().unwrap(), "--format", "gsd"])
+        .0
+        .status
+        .success());
+    let packing = superjam::io::Packing::read(&out).unwrap();
+    assert_eq!(
+        std::fs::read(&gsd).unwrap(),
+        superjam::io::gsd_bytes(&packing).unwrap()
+    );
     // nonsense
     for bad in [
         &["--delta-phi", "-1"][..],

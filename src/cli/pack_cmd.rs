@@ -1,10 +1,10 @@
-//! `superjam pack`: jammed packings by Protocol 1 or 2, written as packing files (JSON), OVITO XYZ or
-//! LAMMPS data, through the content-addressed cache; several seeds run in parallel.
+//! `superjam pack`: jammed packings by Protocol 1 or 2, written as packing files (JSON), OVITO XYZ,
+//! GSD or LAMMPS data, through the content-addressed cache; several seeds run in parallel.
 
 use super::mc_cmd::MAX_SWEEPS;
 use super::shape_cmd::ShapeSpecArgs;
 use crate::energy::GaussNewtonParams;
-use crate::io::{write_lammps_data, write_ovito_xyz, Cache, Packing};
+use crate::io::{write_gsd, write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
 use crate::protocol::compress::{
@@ -33,6 +33,8 @@ pub enum Format {
     Json,
     /// OVITO extended XYZ (superquadrics).
     Xyz,
+    /// GSD, HOOMD schema (float32; shapes as ellipsoids or convex polyhedra).
+    Gsd,
     /// LAMMPS data file, atom_style ellipsoid (exact for p = 1 only).
     Lammps,
 }
@@ -247,6 +249,7 @@ fn write(p: &Packing, path: &Path, format: Format) -> Result<()> {
     match format {
         Format::Json => p.write(path)?,
         Format::Xyz => write_ovito_xyz(p, path)?,
+        Format::Gsd => write_gsd(p, path)?,
         Format::Lammps => {
             for w in write_lammps_data(p, path)? {
                 eprintln!("warning: {w}");

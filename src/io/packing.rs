@@ -196,6 +196,13 @@ pub enum PackingError {
     SummaryFieldClash(String),
     #[error("format_version {0} cannot be written: this build writes version {FORMAT_VERSION}")]
     WrongVersionForWrite(u32),
+    #[error(
+        "box_length {0} cannot be written as a normal float32 (GSD stores the box and the \
+         positions in float32)"
+    )]
+    BoxNotFloat32(f64),
+    #[error("{n} particles are more than the {max} a GSD file can count (uint32)")]
+    TooManyParticles { n: usize, max: usize },
     #[error("serialising the packing: {0}")]
     Serialize(serde_json::Error),
 }
