@@ -8,7 +8,7 @@ use std::path::Path;
 use superjam::geometry::{random_orientation, Pose, Shape, ShapeError};
 use superjam::io::{
     lammps_data, ovito_xyz, write_lammps_data, write_ovito_xyz, ExportWarning, Packing,
-    PackingError, ProtocolRecord, Summary, FORMAT_VERSION,
+    PackingError, ProtocolRecord, Summary, FORMAT_VERSION, OVITO_COLUMNS,
 };
 
 /// A random (overlapping, unjammed) packing: uniform centres in a box slightly larger than
@@ -368,6 +368,40 @@ fn ovito_xyz_parses_back_exactly() {
             assert_eq!(bits(&v[10..12]), bits(&[1.0 / spec.p, 1.0 / spec.p]));
         }
     }
+}
+
+/// The OVITO helper (contrib/ovito/superjam_import.py) recognises the header the exporter writes
+/// and maps its columns as [`OVITO_COLUMNS`] says: the Python lists are the Rust ones.
+#[test]
+fn ovito_helper_matches_the_exporter() {
+    let helper = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("contrib/ovito/superjam_import.py"),
+    )
+    .unwrap();
+    let p = random_packing(Shape::new(1.5, [1.0, 1.0, 1.0]).unwrap(), 2, 1);
+    let text = ovito_xyz(&p).unwrap();
+    let header = text.lines().nth(1).unwrap();
+    let properties = header
+        .split_whitespace()
+        .find_map(|f| f.strip_prefix("Properties="))
+        .unwrap();
+    assert!(
+        helper.contains(&format!("SUPERJAM_PROPERTIES = (\n    \"{properties}\"\n)")),
+        "SUPERJAM_PROPERTIES is not {properties}"
+    );
+    let list = helper
+        .split_once("COLUMNS = [\n")
+        .and_then(|(_, rest)| rest.split_once("\n]"))
+        .unwrap()
+        .0;
+    let columns: Vec<&str> = list
+        .lines()
+        .map(|l| l.trim().trim_end_matches(',').trim_matches('"'))
+        .collect();
+    assert_eq!(columns, OVITO_COLUMNS);
+    // one column of the mapping per column of a particle line
+    let line = text.lines().nth(2).unwrap();
+    assert_eq!(line.split_whitespace().count(), OVITO_COLUMNS.len());
 }
 
 /// The header lines, the Atoms and the Ellipsoids sections of a LAMMPS data text.

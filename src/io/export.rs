@@ -1,5 +1,6 @@
 //! Exporters of a [`Packing`] for visualisation and for other simulation codes: OVITO's extended
-//! XYZ (superquadric particles) and a LAMMPS data file for `atom_style ellipsoid`.
+//! XYZ (superquadric particles) and a LAMMPS data file for `atom_style ellipsoid`. The GSD export
+//! (HOOMD-blue, OVITO with the shapes built in; float32) is [`super::gsd`].
 //!
 //! Both validate the packing first, wrap the centres into [0, L)³ (both programs expect atoms in
 //! the box), write unit quaternions (normalised from `quat_wxyz`), print every number in its
@@ -20,11 +21,15 @@
 //!   shapes", Superquadrics). Our |x/a|^{2p} + |y/b|^{2p} + |z/c|^{2p} = 1 is φ = θ = 1/p; p = 1
 //!   gives (1, 1), OVITO's ellipsoid.
 //! - **Caveat (checked with the `ovito` 3.17.2 Python module):** OVITO's XYZ reader maps `pos`,
-//!   `orientation` and `aspherical_shape` to its standard properties by name, but not
-//!   `superquadric_roundness`, which it imports as a user property of that name, so OVITO renders
-//!   the particles as ellipsoids. To see superquadrics, map the columns explicitly: in Python,
-//!   `import_file(path, columns=OVITO_COLUMNS)` with the names in [`OVITO_COLUMNS`]; in the
-//!   desktop program, "Edit column mapping" in the file source panel.
+//!   `orientation` and `aspherical_shape` to its standard properties by name, but no column name
+//!   maps to `Superquadric Roundness`: `superquadric_roundness`, `roundness`,
+//!   `Superquadric_Roundness`, `SuperquadricRoundness` and the like become user properties (so
+//!   OVITO renders ellipsoids), and the quoted name `Superquadric Roundness` maps but writes both
+//!   columns into its first component. The one step is `contrib/ovito/superjam_import.py`:
+//!   `import_superjam(path)` imports with `columns=` [`OVITO_COLUMNS`], and
+//!   `python contrib/ovito/superjam_import.py packing.xyz out.png` renders; in the desktop
+//!   program, "Edit column mapping" in the file source panel. (OVITO's number parser reads a few
+//!   positions 1 ulp off the exact values in the file.)
 //!
 //! # LAMMPS data (`atom_style ellipsoid`)
 //! ```text
@@ -52,12 +57,14 @@
 //! section, style ellipsoid; density 1); Ellipsoids columns are
 //! `atom-ID shapex shapey shapez quatw quati quatj quatk`, where the shape values are the
 //! **diameters** 2a, 2b, 2c and the quaternion is scalar-first, the same active body → lab
-//! rotation. LAMMPS ellipsoids are p = 1 only: a packing with p ≠ 1 is still written (as the
-//! ellipsoids with the same semi-axes), but its title line and a `#` comment line say so, and
-//! [`write_lammps_data`] returns an [`ExportWarning::NotAnEllipsoid`]. (Checked: LAMMPS
-//! 2025-07-22 `read_data` with `atom_style ellipsoid` reads both kinds of file, comment line
-//! included, and reports these positions, diameters and quaternions; OVITO's LAMMPS data reader
-//! turns the diameters back into the semi-axes.)
+//! rotation. LAMMPS ellipsoids are p = 1 only, and stock LAMMPS has no superellipsoid atom
+//! style: a packing with p ≠ 1 is still written, as the ellipsoids with the same semi-axes
+//! (smaller than the particles for p > 1, larger for p < 1: good for positions and orientations,
+//! not for contacts), but its title line and a `#` comment line say so, and [`write_lammps_data`]
+//! returns an [`ExportWarning::NotAnEllipsoid`]. (Checked: LAMMPS 2025-07-22 `read_data` with
+//! `atom_style ellipsoid` reads both kinds of file, comment line included, and reports these
+//! positions, diameters and quaternions; OVITO's LAMMPS data reader turns the diameters back into
+//! the semi-axes.)
 
 use super::packing::{wrap, Packing, PackingError};
 use std::fmt::Write as _;
@@ -65,7 +72,8 @@ use std::path::Path;
 
 /// The column mapping to pass to OVITO's `import_file(path, columns=...)` for a file written by
 /// [`write_ovito_xyz`], so that the roundness column becomes OVITO's standard
-/// `Superquadric Roundness` property (OVITO does not map it by name; see the module docs).
+/// `Superquadric Roundness` property (OVITO does not map it by name; see the module docs). The
+/// OVITO helper `contrib/ovito/superjam_import.py` holds the same list (`COLUMNS`).
 pub const OVITO_COLUMNS: [&str; 13] = [
     "Particle Type",
     "Position.X",
