@@ -177,6 +177,53 @@ fn bad_flags_give_a_clear_error() {
         (&["contact", "--gap-tol", "1.5"], "--gap-tol"),
         (&["contact", "/nonexistent/pairs.jsonl"], "cannot open"),
         (&["no-such-command"], "no-such-command"),
+        // counts beyond what the machine can do, and a seed range past u64::MAX
+        (
+            &["pack", "--p", "1", "--axes", "1,1,1", "--n", "1000000000"],
+            "--n must be in 2..=",
+        ),
+        (
+            &[
+                "pack",
+                "--p",
+                "1",
+                "--axes",
+                "1,1,1",
+                "--seeds",
+                "1000000000000",
+            ],
+            "--seeds must be in 1..=",
+        ),
+        (
+            &[
+                "pack",
+                "--p",
+                "1",
+                "--axes",
+                "1,1,1",
+                "--seed",
+                "18446744073709551615",
+                "--seeds",
+                "2",
+            ],
+            "runs past the largest seed",
+        ),
+        (
+            &[
+                "mc",
+                "--p",
+                "1",
+                "--axes",
+                "1,1,1",
+                "--n",
+                "1000000000",
+                "--phi",
+                "0.3",
+                "--sweeps",
+                "10",
+            ],
+            "--n must be in 2..=",
+        ),
     ];
     for (args, needle) in cases {
         let (out, stdout, stderr) = superjam(args, "");

@@ -57,7 +57,12 @@ pub struct McArgs {
 
 pub fn run(args: McArgs) -> Result<ExitCode> {
     let shape = args.shape.shape()?;
-    ensure!(args.n >= 2, "--n must be at least 2, got {}", args.n);
+    ensure!(
+        (2..=super::pack_cmd::MAX_N).contains(&args.n),
+        "--n must be in 2..={}, got {}",
+        super::pack_cmd::MAX_N,
+        args.n
+    );
     ensure!(
         args.phi > 0.0 && args.phi < 1.0,
         "--phi must be in (0, 1), got {}",

@@ -24,6 +24,11 @@ use std::process::ExitCode;
 
 /// Protocol 2's φ_i when not given: the paper's "φ_i ∼ 0.55".
 const DEFAULT_PHI_I: f64 = 0.55;
+/// The most particles a packing may have: the random initial placement tests every pair, so
+/// its cost grows as N² (about a minute at this N).
+pub const MAX_N: usize = 100_000;
+/// The most seeds one command runs.
+pub const MAX_SEEDS: u64 = 100_000;
 /// Protocol 2's N_s when not given.
 const DEFAULT_MC_SWEEPS: u64 = 10_000;
 
@@ -261,8 +266,23 @@ fn write(p: &Packing, path: &Path, format: Format) -> Result<()> {
 
 pub fn run(args: PackArgs) -> Result<ExitCode> {
     let shape = args.shape.shape()?;
-    ensure!(args.n >= 2, "--n must be at least 2, got {}", args.n);
-    ensure!(args.seeds >= 1, "--seeds must be at least 1");
+    ensure!(
+        (2..=MAX_N).contains(&args.n),
+        "--n must be in 2..={MAX_N}, got {} (the random initial placement costs N² pair tests)",
+        args.n
+    );
+    ensure!(
+        (1..=MAX_SEEDS).contains(&args.seeds),
+        "--seeds must be in 1..={MAX_SEEDS}, got {}",
+        args.seeds
+    );
+    ensure!(
+        args.seed.checked_add(args.seeds - 1).is_some(),
+        "--seed {} with --seeds {} runs past the largest seed {}",
+        args.seed,
+        args.seeds,
+        u64::MAX
+    );
     ensure!(
         args.delta_phi > 0.0 && args.delta_phi < 0.1,
         "--delta-phi must be in (0, 0.1), got {}",
@@ -378,7 +398,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
     let style =
         ProgressStyle::with_template("{prefix} {spinner} step {pos} {msg} [{elapsed_precise}]")
             .expect("static template");
-    let seeds: Vec<u64> = (args.seed..args.seed + args.seeds).collect();
+    let seeds: Vec<u64> = (args.seed..=args.seed + (args.seeds - 1)).collect();
     // the whole batch: seeds done, rate and ETA (each seed's own line has no known length)
     let total = (seeds.len() > 1).then(|| {
         multi.add(
