@@ -354,7 +354,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         }
     };
     if args.out.is_none() && !args.json && args.log.is_none() {
-        bail!("nothing to do: give --out FILE, --json and/or --log FILE");
+        bail!("usage: nothing to do without an output; give --out FILE, --json and/or --log FILE");
     }
     let memory = args
         .lbfgs_memory
@@ -483,18 +483,21 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                     .summary
                     .as_ref()
                     .expect("packings from pack() carry a summary");
-                let count = |key: &str, what: &str| match s.extra.get(key).and_then(|v| v.as_u64())
-                {
-                    Some(k) if k > 0 => format!(", {k} {what}"),
-                    _ => String::new(),
-                };
+                // "1 search restarted", "2 searches restarted": `what` is (singular, plural).
+                let count =
+                    |key: &str, what: (&str, &str)| match s.extra.get(key).and_then(|v| v.as_u64())
+                    {
+                        Some(1) => format!(", 1 {}", what.0),
+                        Some(k) if k > 1 => format!(", {k} {}", what.1),
+                        _ => String::new(),
+                    };
                 eprintln!(
                     "seed {seed}: φ_J = {:.5}, z = {:.4}, N_c = {} (iso {}), N_r = {}, U/N = {:.3e}, confirmed = {}{}, {:.1} s{}",
                     s.phi, s.z, s.n_contacts, s.extra.get("n_contacts_iso").map_or("?".into(), |v| v.to_string()),
                     s.n_rattlers, s.u_per_particle, s.confirmed,
-                    count("rejected_hypostatic", "stalled hypostatic states rejected")
-                        + &count("branch_restarts", "searches restarted on a new branch")
-                        + &count("fast_retreats", "unresolved fast steps retreated from"),
+                    count("rejected_hypostatic", ("stalled hypostatic state rejected", "stalled hypostatic states rejected"))
+                        + &count("branch_restarts", ("search restarted on a new branch", "searches restarted on a new branch"))
+                        + &count("fast_retreats", ("unresolved fast step retreated from", "unresolved fast steps retreated from")),
                     s.wall_s, if cached { " (cached)" } else { "" }
                 );
                 if args.json {
