@@ -380,6 +380,11 @@ fn fig4(ctx: &Context, w: &mut String) -> Result<()> {
     if ctx.table("fig4_panels").exists() {
         writeln!(w, "Panels (b) and (c), the paper's example packings coloured by local order: (b) p = 0.75, w = 0.3 with global S2 = 0.11, (c) superballs p = 2 with C4 = 0.37.\n")?;
         panels(ctx, w, "fig4_panels", "Fig. 4(b, c)")?;
+        let picked: Vec<super::figures::gallery::PanelRow> =
+            crate::io_util::read_csv(&ctx.table("fig4_panels"))?;
+        if let [b, c] = picked.as_slice() {
+            writeln!(w, "Ours: (b) S2 = {:.2} (paper 0.11), (c) C4 = {:.2} (paper 0.37), each the most ordered of the scale's seeds at N = {} (the disordered baseline 1/√N is {:.2}). Both show the paper's point, local order in a Protocol 1 packing; how much depends on the seed (the survey above gives the spread over seeds), and the most ordered of several seeds can lie well above a single example.\n", b.s2, c.c4, b.n, 1.0 / (b.n as f64).sqrt())?;
+        }
     }
     writeln!(w, "{}\n", scale_line(&rows))?;
     let n = rows[0].n as f64;
