@@ -392,12 +392,14 @@ fn cli_analyze_prints_the_report_and_writes_tables() {
     let eigen = std::fs::read_to_string(dir.path().join("sd_n32_s2.eigen.csv")).unwrap();
     assert_eq!(eigen.lines().count(), 1 + 6 * 32);
 
-    for (args, needle) in [
+    // exit 1 for a failure, 2 for a flag's value out of range (a usage error)
+    for (args, needle, code) in [
         (
             vec!["analyze", "/nonexistent/packing.json"],
             "cannot read packing file",
+            1,
         ),
-        (vec!["analyze", &packing, "--step=-1"], "--step"),
+        (vec!["analyze", &packing, "--step=-1"], "--step", 2),
         (
             vec![
                 "analyze",
@@ -407,6 +409,7 @@ fn cli_analyze_prints_the_report_and_writes_tables() {
                 "0.0001",
             ],
             "MiB",
+            1,
         ),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_superjam"))
@@ -415,7 +418,7 @@ fn cli_analyze_prints_the_report_and_writes_tables() {
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {stderr}");
         assert!(
             stderr.contains("error:") && stderr.contains(needle),
             "{args:?}: {stderr}"

@@ -227,7 +227,10 @@ fn bad_flags_give_a_clear_error() {
     ];
     for (args, needle) in cases {
         let (out, stdout, stderr) = superjam(args, "");
-        assert!(!out.status.success(), "{args:?} succeeded");
+        // a file that cannot be opened is a failure (1); everything else here is a usage
+        // error (2), found by clap or by the command
+        let code = if *needle == "cannot open" { 1 } else { 2 };
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {stderr}");
         assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
         assert!(
             stderr.contains(needle),
@@ -548,7 +551,7 @@ fn render_draws_a_packing_and_refuses_bad_requests() {
         let mut a = vec!["render", p, "--out", out];
         a.extend(args);
         let (o, _, stderr) = superjam(&a, "");
-        assert_eq!(o.status.code(), Some(1), "{stderr}");
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
         assert!(
             stderr.contains(says) && !stderr.contains("panicked"),
             "{stderr}"
@@ -567,6 +570,6 @@ fn render_draws_a_packing_and_refuses_bad_requests() {
         "{stderr}"
     );
     let (o, _, stderr) = superjam(&["render", p, "--out", "p.jpg"], "");
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(stderr.contains(".png"), "{stderr}");
 }

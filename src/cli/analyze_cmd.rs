@@ -2,11 +2,12 @@
 //! N_r, N_c^iso, order, contact curvature; with `--modes` the dynamical matrix, its spectrum and
 //! both quartic-mode counts), with the tables written as CSV beside the packing.
 
+use super::usage_ensure;
 use crate::analysis::modes::PerturbationSettings;
 use crate::analysis::{analyze, AnalyzeOptions};
 use crate::io::Packing;
 use crate::io_util::write_csv;
-use anyhow::{ensure, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -68,23 +69,23 @@ fn table_path(packing: &Path, dir: Option<&Path>, name: &str) -> PathBuf {
 
 pub fn run(args: AnalyzeArgs) -> Result<ExitCode> {
     for &h in args.step.iter().chain(&args.step_study) {
-        ensure!(
+        usage_ensure!(
             h.is_finite() && h > 0.0 && h < 1e-3,
             "--step and --step-study values must be in (0, 1e-3), got {h}"
         );
     }
     let defaults = PerturbationSettings::default();
-    ensure!(
+    usage_ensure!(
         args.per_particle_max.is_finite()
             && args.per_particle_max >= 10.0 * defaults.per_particle_min,
         "--per-particle-max must be at least {}, got {}",
         10.0 * defaults.per_particle_min,
         args.per_particle_max
     );
-    ensure!(args.stop_after >= 1, "--stop-after must be at least 1");
+    usage_ensure!(args.stop_after >= 1, "--stop-after must be at least 1");
     let memory_limit = match args.memory_limit_gib {
         Some(g) => {
-            ensure!(
+            usage_ensure!(
                 g.is_finite() && g > 0.0,
                 "--memory-limit-gib must be positive, got {g}"
             );

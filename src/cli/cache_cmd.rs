@@ -2,8 +2,9 @@
 //! entry checked before it is copied). Two entries of one key that differ only in their wall
 //! time are the same packing computed twice, not a conflict.
 
+use super::usage_bail;
 use crate::io::Cache;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -23,7 +24,7 @@ pub fn run(args: CacheMergeArgs) -> Result<ExitCode> {
     let mut bad = 0;
     for src in &args.sources {
         if !src.is_dir() {
-            bail!("{} is not a cache folder", src.display());
+            usage_bail!("{} is not a cache folder", src.display());
         }
         let s = dest.merge_from(&Cache::new(src))?;
         println!(

@@ -7,6 +7,7 @@
 //! normalised. Output, one object per non-blank input line, in order: the contact, or
 //! `{"line": N, "error": "…"}` for a line that could not be answered (also reported on stderr).
 
+use super::usage_bail;
 use crate::contact::{self, SolverSettings};
 use crate::energy;
 use crate::geometry::{Pose, Shape, ShapeSpec};
@@ -49,7 +50,7 @@ fn validate(args: ContactArgs) -> anyhow::Result<ContactQuery> {
     let mut settings = SolverSettings::default();
     if let Some(tol) = args.gap_tol {
         if !(tol > 0.0 && tol < 1.0) {
-            bail!("--gap-tol must be > 0 and < 1, got {tol}");
+            usage_bail!("--gap-tol must be > 0 and < 1, got {tol}");
         }
         settings.gap_tol = tol;
     }

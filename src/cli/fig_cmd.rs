@@ -1,6 +1,7 @@
 //! `superjam fig NAME`: one figure stage (or `all`): compute its tables through the cache, then
 //! draw it. Without `--scale`, a stage whose table is already in `data/` is only redrawn.
 
+use super::usage_bail;
 use crate::pipeline::batch::Shard;
 use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{self, Context, Stage};
@@ -46,7 +47,7 @@ pub fn run(args: FigArgs) -> Result<ExitCode> {
         vec![stage::find(&args.name)?]
     };
     if args.shard.is_some() && args.replot {
-        bail!("--shard computes packings; it cannot be combined with --replot");
+        usage_bail!("--shard computes packings; it cannot be combined with --replot");
     }
     for s in &stages {
         run_stage(s, &args)?;

@@ -3,13 +3,14 @@
 //! compressibility factor βP/ρ by virtual compression, and the orientational order.
 
 use super::shape_cmd::ShapeSpecArgs;
+use super::usage_ensure;
 use crate::geometry::order::global_order;
 use crate::geometry::Pose;
 use crate::io::{Cache, Packing, ProtocolRecord};
 use crate::protocol::compress::Protocol1Params;
 use crate::protocol::mc::McParams;
 use crate::protocol::thermal::{thermalise, ThermalParams};
-use anyhow::{ensure, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
@@ -57,18 +58,18 @@ pub struct McArgs {
 
 pub fn run(args: McArgs) -> Result<ExitCode> {
     let shape = args.shape.shape()?;
-    ensure!(
+    usage_ensure!(
         (2..=super::pack_cmd::MAX_N).contains(&args.n),
         "--n must be in 2..={}, got {}",
         super::pack_cmd::MAX_N,
         args.n
     );
-    ensure!(
+    usage_ensure!(
         args.phi > 0.0 && args.phi < 1.0,
         "--phi must be in (0, 1), got {}",
         args.phi
     );
-    ensure!(
+    usage_ensure!(
         (1..=MAX_SWEEPS).contains(&args.sweeps),
         "--sweeps must be in [1, {MAX_SWEEPS}], got {}",
         args.sweeps
@@ -76,7 +77,7 @@ pub fn run(args: McArgs) -> Result<ExitCode> {
     let mut mc = McParams::for_shape(&shape);
     mc.tune_sweeps = args.tune_sweeps;
     if let Some(f) = args.rotation_fraction {
-        ensure!(
+        usage_ensure!(
             (0.0..=1.0).contains(&f),
             "--rotation-fraction must be in [0, 1], got {f}"
         );

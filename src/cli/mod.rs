@@ -6,7 +6,9 @@
 //! [`Command`], one match arm in [`Command::run`] and one file.
 //!
 //! Exit status: 0 on success, 1 when the command failed (or, for `contact`, when any input line
-//! failed), 2 for a usage error reported by clap. Errors are printed to stderr as one line,
+//! failed), 2 for a usage error: one clap reports (unknown flag, unparsable value; clap's own
+//! message) or one the command finds ([`Usage`]: a value outside its range, a missing or
+//! conflicting flag; one line). Errors found by the command are printed to stderr as one line,
 //! `error: outer: inner: …` (the `anyhow` chain), never as a panic.
 
 mod analyze_cmd;
@@ -21,8 +23,40 @@ mod speed_cmd;
 mod stability_cmd;
 
 use clap::{Parser, Subcommand};
+use std::fmt;
 use std::io;
 use std::process::ExitCode;
+
+/// A usage error found after parsing: a flag's value outside its range, a missing or conflicting
+/// flag. The binary exits with status 2 for it, as for clap's own usage errors.
+#[derive(Debug)]
+pub struct Usage(pub String);
+
+impl fmt::Display for Usage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Usage {}
+
+/// Returns a [`Usage`] error with the formatted message unless the condition holds.
+macro_rules! usage_ensure {
+    ($cond:expr, $($msg:tt)+) => {
+        if !$cond {
+            return Err($crate::cli::Usage(format!($($msg)+)).into());
+        }
+    };
+}
+
+/// Returns a [`Usage`] error with the formatted message.
+macro_rules! usage_bail {
+    ($($msg:tt)+) => {
+        return Err($crate::cli::Usage(format!($($msg)+)).into())
+    };
+}
+
+pub(crate) use {usage_bail, usage_ensure};
 
 /// Jammed packings of frictionless 3D superellipsoids (Yuan et al., Soft Matter 15, 9751, 2019).
 #[derive(Debug, Parser)]
@@ -103,7 +137,11 @@ pub fn main() -> ExitCode {
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {err:#}");
-            ExitCode::FAILURE
+            if err.chain().any(|e| e.downcast_ref::<Usage>().is_some()) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

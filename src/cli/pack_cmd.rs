@@ -3,6 +3,7 @@
 
 use super::mc_cmd::MAX_SWEEPS;
 use super::shape_cmd::ShapeSpecArgs;
+use super::{usage_bail, usage_ensure};
 use crate::energy::GaussNewtonParams;
 use crate::io::{write_gsd, write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
@@ -15,7 +16,7 @@ use crate::protocol::objective::BalanceTest;
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use crate::protocol::thermal::ThermalParams;
-use anyhow::{bail, ensure, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -266,83 +267,83 @@ fn write(p: &Packing, path: &Path, format: Format) -> Result<()> {
 
 pub fn run(args: PackArgs) -> Result<ExitCode> {
     let shape = args.shape.shape()?;
-    ensure!(
+    usage_ensure!(
         (2..=MAX_N).contains(&args.n),
         "--n must be in 2..={MAX_N}, got {} (the random initial placement costs N² pair tests)",
         args.n
     );
-    ensure!(
+    usage_ensure!(
         (1..=MAX_SEEDS).contains(&args.seeds),
         "--seeds must be in 1..={MAX_SEEDS}, got {}",
         args.seeds
     );
-    ensure!(
+    usage_ensure!(
         args.seed.checked_add(args.seeds - 1).is_some(),
         "--seed {} with --seeds {} runs past the largest seed {}",
         args.seed,
         args.seeds,
         u64::MAX
     );
-    ensure!(
+    usage_ensure!(
         args.delta_phi > 0.0 && args.delta_phi < 0.1,
         "--delta-phi must be in (0, 0.1), got {}",
         args.delta_phi
     );
-    ensure!(
+    usage_ensure!(
         args.fast_delta_phi >= args.delta_phi && args.fast_delta_phi < 0.2,
         "--fast-delta-phi must be in [--delta-phi, 0.2), got {}",
         args.fast_delta_phi
     );
-    ensure!(
+    usage_ensure!(
         args.u_tol > 0.0 && args.u_tol < 1e-2,
         "--u-tol must be in (0, 1e-2), got {}",
         args.u_tol
     );
-    ensure!(
+    usage_ensure!(
         args.onset_u_tol > 0.0 && args.onset_u_tol <= args.u_tol,
         "--onset-u-tol must be in (0, --u-tol], got {}",
         args.onset_u_tol
     );
-    ensure!(
+    usage_ensure!(
         args.force_balance > 0.0 && args.force_balance < 1.0,
         "--force-balance must be in (0, 1), got {}",
         args.force_balance
     );
-    ensure!(
+    usage_ensure!(
         args.precondition_shift >= 0.0 && args.precondition_shift < 1.0,
         "--precondition-shift must be in [0, 1) (0: no preconditioner), got {}",
         args.precondition_shift
     );
-    ensure!(
+    usage_ensure!(
         args.precondition_refresh >= 1,
         "--precondition-refresh must be at least 1"
     );
-    ensure!(
+    usage_ensure!(
         args.lbfgs_memory != Some(0),
         "--lbfgs-memory must be at least 1 (0 pairs leave L-BFGS without curvature: steepest \
          descent)"
     );
-    ensure!(
+    usage_ensure!(
         args.overshoot_balance >= 0.0 && args.overshoot_balance < 1.0,
         "--overshoot-balance must be in [0, 1) (0: no early verdict), got {}",
         args.overshoot_balance
     );
-    ensure!(
+    usage_ensure!(
         args.overshoot_balance == 0.0 || (args.overshoot_u > args.u_tol && args.overshoot_u < 1.0),
         "--overshoot-u must be in (--u-tol, 1), got {}",
         args.overshoot_u
     );
     let thermal = match (args.protocol, args.phi_i, args.mc_sweeps) {
         (1, None, None) => None,
-        (1, _, _) => bail!("--phi-i and --mc-sweeps belong to --protocol 2"),
+        (1, _, _) => usage_bail!("--phi-i and --mc-sweeps belong to --protocol 2"),
         (_, phi_i, sweeps) => {
             let phi_i = phi_i.unwrap_or(DEFAULT_PHI_I);
             let sweeps = sweeps.unwrap_or(DEFAULT_MC_SWEEPS);
-            ensure!(
+            usage_ensure!(
                 phi_i > 0.0 && phi_i < 1.0,
                 "--phi-i must be in (0, 1) and below the shape's φ_J, got {phi_i}"
             );
-            ensure!(
+            usage_ensure!(
                 (1..=MAX_SWEEPS).contains(&sweeps),
                 "--mc-sweeps must be in [1, {MAX_SWEEPS}], got {sweeps}"
             );
@@ -354,7 +355,9 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         }
     };
     if args.out.is_none() && !args.json && args.log.is_none() {
-        bail!("usage: nothing to do without an output; give --out FILE, --json and/or --log FILE");
+        usage_bail!(
+            "usage: nothing to do without an output; give --out FILE, --json and/or --log FILE"
+        );
     }
     let memory = args
         .lbfgs_memory

@@ -1,8 +1,9 @@
 //! `superjam render`: a picture of a packing file, the exact superellipsoid surfaces ray cast.
 
+use super::usage_bail;
 use crate::io::Packing;
 use crate::render::{render, Boundary, ColorKey, Options, View, MAX_SIDE};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -74,7 +75,7 @@ pub struct RenderArgs {
 fn parse_size(s: &str) -> Result<(u32, u32)> {
     let parts: Vec<&str> = s.split(['x', 'X']).collect();
     let [w, h] = parts.as_slice() else {
-        bail!("--size must be WIDTHxHEIGHT (e.g. 1200x1200), got {s:?}");
+        usage_bail!("--size must be WIDTHxHEIGHT (e.g. 1200x1200), got {s:?}");
     };
     let side = |v: &str| -> Result<u32> {
         let n: u32 = v
@@ -82,7 +83,7 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
             .parse()
             .with_context(|| format!("--size {s:?}: {v:?} is not a whole number of pixels"))?;
         if !(16..=MAX_SIDE).contains(&n) {
-            bail!("--size {s:?}: each side must be in 16..={MAX_SIDE} pixels");
+            usage_bail!("--size {s:?}: each side must be in 16..={MAX_SIDE} pixels");
         }
         Ok(n)
     };
@@ -93,7 +94,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode> {
     let (width, height) = parse_size(&args.size)?;
     if let Some(s) = args.slab {
         if !(s.is_finite() && s > 0.0) {
-            bail!("--slab must be a positive width, got {s}");
+            usage_bail!("--slab must be a positive width, got {s}");
         }
     }
     if args
@@ -101,7 +102,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode> {
         .extension()
         .is_none_or(|e| !e.eq_ignore_ascii_case("png"))
     {
-        bail!("--out must name a .png file, got {}", args.out.display());
+        usage_bail!("--out must name a .png file, got {}", args.out.display());
     }
     let packing = Packing::read(&args.packing)
         .with_context(|| format!("reading {}", args.packing.display()))?;

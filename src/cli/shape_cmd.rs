@@ -1,8 +1,9 @@
 //! `superjam shape`: the shape descriptors of one superellipsoid.
 
 use super::fmt_sig;
+use super::{usage_bail, Usage};
 use crate::geometry::Shape;
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 use std::io::{self, Write};
@@ -53,22 +54,27 @@ impl ShapeSpecArgs {
         Ok(match (&self.axes, self.w1, self.w2) {
             (Some(axes), None, None) => {
                 let axes: [f64; 3] = axes.as_slice().try_into().map_err(|_| {
-                    anyhow::anyhow!("--axes needs three semi-axes A,B,C, got {}", axes.len())
+                    Usage(format!(
+                        "--axes needs three semi-axes A,B,C, got {}",
+                        axes.len()
+                    ))
                 })?;
-                Shape::new(p, axes)?
+                Shape::new(p, axes).map_err(|e| Usage(e.to_string()))?
             }
-            (None, Some(w1), Some(w2)) => Shape::from_paper(p, w1, w2)?,
+            (None, Some(w1), Some(w2)) => {
+                Shape::from_paper(p, w1, w2).map_err(|e| Usage(e.to_string()))?
+            }
             (Some(_), _, _) => {
-                bail!("give the shape either as --axes A,B,C or as --w1 W1 --w2 W2, not both")
+                usage_bail!("give the shape either as --axes A,B,C or as --w1 W1 --w2 W2, not both")
             }
             (None, Some(_), None) => {
-                bail!("--w1 needs --w2 (the paper's w1 = a/b and w2 = c/b, b = 1)")
+                usage_bail!("--w1 needs --w2 (the paper's w1 = a/b and w2 = c/b, b = 1)")
             }
             (None, None, Some(_)) => {
-                bail!("--w2 needs --w1 (the paper's w1 = a/b and w2 = c/b, b = 1)")
+                usage_bail!("--w2 needs --w1 (the paper's w1 = a/b and w2 = c/b, b = 1)")
             }
             (None, None, None) => {
-                bail!("give the shape as --axes A,B,C or as --w1 W1 --w2 W2 (the paper's a/b and c/b, b = 1)")
+                usage_bail!("give the shape as --axes A,B,C or as --w1 W1 --w2 W2 (the paper's a/b and c/b, b = 1)")
             }
         })
     }

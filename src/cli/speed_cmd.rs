@@ -1,7 +1,8 @@
 //! `superjam contact-speed`: error against cost of one pair solve per method and tolerance.
 
+use super::usage_ensure;
 use crate::pipeline::contact_speed::run_and_save;
-use anyhow::{ensure, Result};
+use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -20,7 +21,7 @@ pub struct SpeedArgs {
 }
 
 pub fn run(args: SpeedArgs) -> Result<ExitCode> {
-    ensure!(
+    usage_ensure!(
         args.pairs >= 8,
         "--pairs must be at least 8, got {}",
         args.pairs
