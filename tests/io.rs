@@ -222,11 +222,35 @@ fn damaged_files_give_the_error_that_names_the_damage() {
         |e| matches!(e, E::Schema { .. }),
     );
     assert!(msg.contains("quat_xyzw"), "{msg}");
-    check(
+    let msg = check(
         "missing field",
         edited(|t| t.replacen("\"seed\": 11,", "", 1)),
-        |e| matches!(e, E::Schema { .. }),
+        |e| matches!(e, E::Schema { .. } | E::SchemaOf(_)),
     );
+    assert!(msg.contains("seed"), "{msg}");
+    // Edits that leave a valid packing are caught by the checksum.
+    let msg = check(
+        "edited coordinate",
+        edited(|t| {
+            let i = t.find("\"center\": [").unwrap() + "\"center\": [".len();
+            format!("{}1{}", &t[..i], &t[i..])
+        }),
+        |e| matches!(e, E::ChecksumMismatch { .. }),
+    );
+    assert!(msg.contains("edited or corrupted"), "{msg}");
+    check(
+        "edited summary",
+        edited(|t| t.replacen("\"phi\": 0.64", "\"phi\": 0.66", 1)),
+        |e| matches!(e, E::ChecksumMismatch { .. }),
+    );
+    check(
+        "malformed checksum",
+        edited(|t| t.replacen("\"checksum\": \"blake3:", "\"checksum\": \"md5:", 1)),
+        |e| matches!(e, E::BadChecksum(_)),
+    );
+    // Layout is not content: the same packing on one line still checks out.
+    let text = edited(|t| t.replace('\n', " "));
+    assert!(Packing::from_json(&text).is_ok());
 }
 
 #[test]

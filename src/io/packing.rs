@@ -180,6 +180,8 @@ pub enum PackingError {
         column: usize,
         message: String,
     },
+    #[error("the file does not follow packing format {FORMAT_VERSION}: {0}")]
+    SchemaOf(String),
     #[error("n = {n} but the file lists {particles} particles")]
     CountMismatch { n: usize, particles: usize },
     #[error("box_length {0} must be finite and positive")]
@@ -205,6 +207,44 @@ pub enum PackingError {
     TooManyParticles { n: usize, max: usize },
     #[error("serialising the packing: {0}")]
     Serialize(serde_json::Error),
+    #[error(
+        "the packing's content does not match its checksum (the file says {found}, its content \
+         hashes to {computed}): it was edited or corrupted after it was written"
+    )]
+    ChecksumMismatch { found: String, computed: String },
+    #[error("checksum {0:?} is not of the form \"blake3:<64 hex digits>\"")]
+    BadChecksum(String),
+}
+
+/// The top-level field of a packing file that holds [`content_checksum`] of the rest.
+pub const CHECKSUM_KEY: &str = "checksum";
+
+/// `"blake3:<hex>"` of the canonical JSON (sorted keys, shortest round-trip numbers, no
+/// whitespace) of a packing's content, every field but the checksum: a change of any value
+/// changes it, a change of layout or key order does not.
+pub fn content_checksum(content: &Value) -> Result<String, PackingError> {
+    let canonical = crate::io::cache::canonical_json(content).map_err(PackingError::Serialize)?;
+    Ok(format!(
+        "blake3:{}",
+        blake3::hash(canonical.as_bytes()).to_hex()
+    ))
+}
+
+/// What a packing file holds: the packing's fields, then its checksum.
+#[derive(Serialize)]
+struct WithChecksum<'a> {
+    #[serde(flatten)]
+    packing: &'a Packing,
+    checksum: String,
+}
+
+fn schema_error(e: serde_json::Error) -> PackingError {
+    let (line, column, message) = split_position(&e);
+    PackingError::Schema {
+        line,
+        column,
+        message,
+    }
 }
 
 /// The named fields of [`Summary`] (which `extra` must not repeat: they would be written twice).
@@ -275,16 +315,47 @@ impl Packing {
                 })
             }
         }
-        // Parse the text again (not the Value) so that schema errors carry a line and column.
-        let packing: Packing = serde_json::from_str(text).map_err(|e| {
-            let (line, column, message) = split_position(&e);
-            PackingError::Schema {
-                line,
-                column,
-                message,
+        let mut value = value;
+        let checksum = match &mut value {
+            Value::Object(m) => m.remove(CHECKSUM_KEY),
+            _ => None,
+        };
+        if checksum.is_none() {
+            // A file written before checksums (or by hand): read it like any other.
+            let packing: Packing = serde_json::from_str(text).map_err(schema_error)?;
+            packing.validate()?;
+            return Ok(packing);
+        }
+        // Without the checksum field, which the struct does not have. On a schema error, parse
+        // the text for the error's line and column: the text's parse stops at the first problem
+        // in file order, which is the real one unless it reaches the checksum field first.
+        let packing: Packing = match serde_json::from_value(value.clone()) {
+            Ok(p) => p,
+            Err(e) => {
+                return Err(match serde_json::from_str::<Packing>(text) {
+                    Err(t) if !t.to_string().starts_with("unknown field `checksum`") => {
+                        schema_error(t)
+                    }
+                    _ => PackingError::SchemaOf(e.to_string()),
+                })
             }
-        })?;
+        };
         packing.validate()?;
+        let found = match checksum {
+            Some(Value::String(s)) => s,
+            Some(other) => return Err(PackingError::BadChecksum(other.to_string())),
+            None => unreachable!("checked above"),
+        };
+        if !found
+            .strip_prefix("blake3:")
+            .is_some_and(|h| h.len() == 64 && h.chars().all(|c| c.is_ascii_hexdigit()))
+        {
+            return Err(PackingError::BadChecksum(found));
+        }
+        let computed = content_checksum(&value)?;
+        if computed != found {
+            return Err(PackingError::ChecksumMismatch { found, computed });
+        }
         Ok(packing)
     }
 
@@ -304,9 +375,16 @@ impl Packing {
             return Err(PackingError::WrongVersionForWrite(self.format_version));
         }
         self.validate()?;
+        let value = serde_json::to_value(self).map_err(PackingError::Serialize)?;
+        let checksum = content_checksum(&value)?;
         let mut out = Vec::with_capacity(256 + 110 * self.particles.len());
         let mut ser = serde_json::Serializer::with_formatter(&mut out, LineFormatter::new(2));
-        self.serialize(&mut ser).map_err(PackingError::Serialize)?;
+        WithChecksum {
+            packing: self,
+            checksum,
+        }
+        .serialize(&mut ser)
+        .map_err(PackingError::Serialize)?;
         out.push(b'\n');
         Ok(String::from_utf8(out).expect("serde_json writes UTF-8"))
     }
@@ -605,11 +683,19 @@ mod tests {
     {"center": [0.5, 1.0, 1.5], "quat_wxyz": [1.0, 0.0, 0.0, 0.0]},
     {"center": [2.0, 2.5, 3.0], "quat_wxyz": [0.5, 0.5, 0.5, 0.5]}
   ],
-  "summary": null
+  "summary": null,
+  "checksum": "blake3:302279716216bb21533135474c69ee4aad4f81d7db2fd1d99cbbaeb8c538bd7d"
 }
 "#;
         assert_eq!(p.to_json().unwrap(), expected);
         assert_eq!(Packing::from_json(expected).unwrap(), p);
+        // A file written before checksums reads the same.
+        let old = expected.replace(
+            ",\n  \"checksum\": \"blake3:302279716216bb21533135474c69ee4aad4f81d7db2fd1d99cbbaeb8c538bd7d\"",
+            "",
+        );
+        assert!(!old.contains("checksum"));
+        assert_eq!(Packing::from_json(&old).unwrap(), p);
     }
 
     #[test]
