@@ -511,3 +511,49 @@ fn lammps_export_of_a_non_ellipsoid_is_flagged() {
     assert!(header.contains(&"3 ellipsoids"));
     assert_eq!((atoms.len(), ellipsoids.len()), (3, 3));
 }
+
+// Fuzzing the packing reader (bounded: proptest's default 256 cases per property): any text,
+// and any one-byte edit, deletion or truncation of a valid file, is read or refused with an
+// error, never a panic; what is read is valid and writes back to the same packing.
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn valid_text() -> String {
+        random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 4, 11)
+            .with_summary(summary())
+            .to_json()
+            .unwrap()
+    }
+
+    fn read_back_is_consistent(text: &str) -> Result<(), TestCaseError> {
+        if let Ok(p) = Packing::from_json(text) {
+            prop_assert!(p.validate().is_ok());
+            let again = Packing::from_json(&p.to_json().unwrap()).unwrap();
+            prop_assert_eq!(again, p);
+        }
+        Ok(())
+    }
+
+    proptest! {
+        #[test]
+        fn any_text_reads_or_errors(text in ".{0,400}") {
+            read_back_is_consistent(&text)?;
+        }
+
+        #[test]
+        fn edited_files_read_or_error(at in 0.0f64..1.0, byte in 0x20u8..0x7f, kind in 0..3u8) {
+            let text = valid_text();
+            let i = ((text.len() - 1) as f64 * at) as usize;
+            let mut bytes = text.into_bytes();
+            match kind {
+                0 => bytes[i] = byte,
+                1 => { bytes.remove(i); }
+                _ => bytes.truncate(i),
+            }
+            if let Ok(edited) = String::from_utf8(bytes) {
+                read_back_is_consistent(&edited)?;
+            }
+        }
+    }
+}

@@ -346,4 +346,72 @@ mod tests {
         assert_eq!(q.settings.gap_tol, 1e-9);
         assert!(q.file.is_none());
     }
+
+    // Fuzzing (bounded: proptest's default 256 cases per property). Every input line gets an
+    // answer or an error, never a panic; an answer is a finite η.
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn magnitude() -> impl Strategy<Value = f64> {
+            prop_oneof![
+                Just(0.0),
+                (-300i32..300, -1.0f64..1.0).prop_map(|(e, m)| m * 10f64.powi(e)),
+                any::<f64>(),
+            ]
+        }
+
+        fn pose() -> impl Strategy<Value = String> {
+            (
+                proptest::array::uniform3(magnitude()),
+                proptest::array::uniform4(magnitude()),
+            )
+                .prop_map(|(c, q)| serde_json::json!({"center": c, "quat_wxyz": q}).to_string())
+        }
+
+        proptest! {
+            #[test]
+            fn any_text_line_answers_or_errors(line in ".{0,200}") {
+                let _ = answer(&line, 1, &SolverSettings::default());
+            }
+
+            #[test]
+            fn any_numbers_answer_or_error(
+                p in prop_oneof![0.1f64..6.0, magnitude()],
+                axes in proptest::array::uniform3(prop_oneof![1e-8f64..1e8, magnitude()]),
+                i in pose(),
+                j in pose(),
+            ) {
+                let line = format!(
+                    r#"{{"shape":{{"p":{},"axes":{}}},"i":{i},"j":{j}}}"#,
+                    serde_json::json!(p),
+                    serde_json::json!(axes)
+                );
+                if let Ok(out) = answer(&line, 1, &SolverSettings::default()) {
+                    prop_assert!(out.eta.is_finite() && out.eta >= 0.0, "{line}: {}", out.eta);
+                }
+            }
+
+            /// Valid shapes at random poses (deep overlaps, near-coincident centres, far
+            /// apart), where the solver itself runs: a finite η > 0 or a reported failure.
+            #[test]
+            fn valid_pairs_answer_or_report(
+                p in 0.6f64..4.0,
+                axes in proptest::array::uniform3(0.2f64..2.0),
+                ci in proptest::array::uniform3(-3.0f64..3.0),
+                cj in proptest::array::uniform3(prop_oneof![-3.0f64..3.0, -1e-9f64..1e-9]),
+                qi in proptest::array::uniform4(-1.0f64..1.0),
+                qj in proptest::array::uniform4(-1.0f64..1.0),
+            ) {
+                let pose = |c: [f64; 3], q: [f64; 4]| serde_json::json!({"center": c, "quat_wxyz": q});
+                let line = serde_json::json!({
+                    "shape": {"p": p, "axes": axes}, "i": pose(ci, qi), "j": pose(cj, qj)
+                })
+                .to_string();
+                if let Ok(out) = answer(&line, 1, &SolverSettings::default()) {
+                    prop_assert!(out.eta.is_finite() && out.eta > 0.0, "{line}: {}", out.eta);
+                }
+            }
+        }
+    }
 }

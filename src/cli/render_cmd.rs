@@ -154,3 +154,38 @@ pub fn run(args: RenderArgs) -> Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn sizes_parse_or_explain() {
+        assert_eq!(parse_size("1200x800").unwrap(), (1200, 800));
+        assert_eq!(parse_size("16X16").unwrap(), (16, 16));
+        for bad in [
+            "",
+            "x",
+            "1200",
+            "0x100",
+            "100x0",
+            "100x100x3",
+            "-5x10",
+            "1e3x10",
+            "99999x10",
+        ] {
+            assert!(parse_size(bad).is_err(), "{bad}");
+        }
+    }
+
+    proptest! {
+        // Fuzzing (bounded, 256 cases): any text is a size in range or an error, never a panic.
+        #[test]
+        fn any_size_text_parses_or_errors(text in ".{0,40}") {
+            if let Ok((w, h)) = parse_size(&text) {
+                prop_assert!((16..=MAX_SIDE).contains(&w) && (16..=MAX_SIDE).contains(&h));
+            }
+        }
+    }
+}
