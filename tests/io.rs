@@ -517,7 +517,6 @@ fn lammps_export_of_a_non_ellipsoid_is_flagged() {
 // error, never a panic; what is read is valid and writes back to the same packing.
 mod fuzz {
     use super::*;
-    use proptest::prelude::*;
 
     fn valid_text() -> String {
         random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 4, 11)
