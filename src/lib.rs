@@ -2,22 +2,31 @@
 //!
 //! Module map (dependencies run down the list, never up):
 //! - [`geometry`]: one superellipsoid — shape descriptors (V, S, 𝒜, β, d_f), implicit and support
-//!   functions, pose, curvature.
+//!   functions, pose, curvature, order parameters of orientations.
 //! - [`contact`]: a posed pair — the contact scale factor η, tangency point and normal, with a
 //!   certificate of convergence.
-//! - [`energy`]: the pair energy U = (1 − η²)²/2 with its exact force and torque.
-//! - [`analysis`]: after `protocol` — the dynamical matrix, quartic modes (two counts), order
-//!   parameters and contact curvature of a packing.
-//! - [`pipeline`]: studies built on the engine (the contact-solver stability and speed charts).
-//! - [`plot`]: the shared plotting style (bundled font, PNG and SVG).
+//! - [`energy`]: the pair energy U = (1 − η²)²/2 with its exact force and torque; the periodic
+//!   system's energy, gradient and contact network.
+//! - [`minimize`]: generic L-BFGS and FIRE over a manifold objective.
+//! - [`protocol`]: initial states, Protocol 1 (compression to jamming onset), the hard-particle
+//!   Monte Carlo and the thermalised start of Protocol 2, one packing from a request.
+//! - [`analysis`]: the dynamical matrix, quartic modes (two counts), order parameters and contact
+//!   curvature of a packing.
+//! - [`io`]: the versioned packing file, exporters (OVITO XYZ, GSD, LAMMPS), the cache.
 //! - [`render`]: pictures of packings, the exact surfaces ray cast.
+//! - [`pipeline`]: the paper's figures as stages, and the studies built on the engine.
+//! - [`plot`]: the shared plotting style (bundled font, PNG and SVG).
 //! - [`cli`]: the `superjam` command line.
 //! - [`io_util`]: atomic file writes and CSV tables.
 //!
-//! Conventions follow `physics.md`: n points from j toward i, r_ij = r_i − r_j, quaternions are
-//! Hamilton, active body → lab, stored as `quat_wxyz`.
+//! Features: `app` (default) adds [`cli`], [`pipeline`], [`plot`] and [`render`] with their
+//! dependencies (clap, plotters, indicatif, image); without it the crate is the engine alone.
+//!
+//! Conventions follow `docs/physics.md`: n points from j toward i, r_ij = r_i − r_j, quaternions
+//! are Hamilton, active body → lab, stored as `quat_wxyz`.
 
 pub mod analysis;
+#[cfg(feature = "app")]
 pub mod cli;
 pub mod contact;
 pub mod energy;
@@ -25,9 +34,12 @@ pub mod geometry;
 pub mod io;
 pub mod io_util;
 pub mod minimize;
+#[cfg(feature = "app")]
 pub mod pipeline;
+#[cfg(feature = "app")]
 pub mod plot;
 pub mod protocol;
+#[cfg(feature = "app")]
 pub mod render;
 
 /// Version of the numerical engine, part of every cache key: the crate version and a

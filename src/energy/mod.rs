@@ -1,4 +1,6 @@
-//! Energy, force and torque. `pair`: one contact; later the sum over a packing.
+//! Energy, force and torque: `pair`, one contact (U = (1 − η²)²/2, exact force and torque);
+//! `system`, the periodic packing's total energy and gradient; `network`, contacts, rattlers and
+//! force balance; `gauss_newton`, the preconditioner built from the pair curvatures.
 
 pub mod gauss_newton;
 pub mod network;
