@@ -17,6 +17,7 @@ mod contact_cmd;
 mod fig_cmd;
 mod mc_cmd;
 mod pack_cmd;
+mod pack_speed_cmd;
 mod render_cmd;
 mod shape_cmd;
 mod speed_cmd;
@@ -83,6 +84,9 @@ pub enum Command {
     /// Jammed packings by Protocol 1 (compression to jamming onset) or Protocol 2 (from a
     /// thermalised state at φ_i), through the cache.
     Pack(pack_cmd::PackArgs),
+    /// The Protocol 1 benchmark set: each packing timed on one core, into a resumable table
+    /// (data/pack_speed.csv).
+    PackSpeed(pack_speed_cmd::PackSpeedArgs),
     /// Hard-particle NVT Monte Carlo at packing fraction φ: acceptances, βP/ρ, S2 and C4.
     Mc(mc_cmd::McArgs),
     /// A figure of the paper (`2`–`6`, `8`, `9`, `11`–`14`, `all`, `list`): computes its table through
@@ -111,6 +115,7 @@ impl Command {
             Command::ContactSpeed(args) => speed_cmd::run(args),
             Command::Pack(args) => pack_cmd::run(args),
             Command::Mc(args) => mc_cmd::run(args),
+            Command::PackSpeed(args) => pack_speed_cmd::run(args),
             Command::Fig(args) => fig_cmd::run(args),
             Command::Report(args) => fig_cmd::report(args),
             Command::CacheMerge(args) => cache_cmd::run(args),

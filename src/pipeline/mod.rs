@@ -5,7 +5,7 @@
 //!   Figs. 3, 5 and 6; [`stage`]: the stage registry; [`figures`]: one file per figure;
 //!   [`literature`]: published values; [`report`]: the reproduction report in `paper/`.
 //! - [`contact_stability`], [`contact_speed`]: the contact solver's stability sweep and
-//!   speed–accuracy chart.
+//!   speed–accuracy chart; [`pack_speed`]: the Protocol 1 benchmark set (one core per packing).
 
 pub mod batch;
 pub mod cached;
@@ -14,6 +14,7 @@ pub mod contact_speed;
 pub mod contact_stability;
 pub mod figures;
 pub mod literature;
+pub mod pack_speed;
 pub mod report;
 pub mod scale;
 pub mod stage;
