@@ -11,6 +11,7 @@ use crate::protocol::run::{pack, PackRequest};
 use anyhow::{anyhow, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// The benchmark set, in table order.
@@ -84,25 +85,32 @@ pub fn run(
         .collect();
     let total = todo.len();
     let shared = Mutex::new((std::mem::take(&mut rows), 0usize, &mut report));
-    let outer = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
-        .build()
-        .context("building the job pool")?;
-    let result: Result<()> = outer.install(|| {
-        use rayon::prelude::*;
-        todo.par_iter().try_for_each(|(e, seed)| {
+    let next = AtomicUsize::new(0);
+    // Plain threads, not a rayon pool: a rayon worker waiting in another pool's `install` steals
+    // more jobs meanwhile, which would run every packing at once.
+    let job = || -> Result<()> {
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            let Some((e, seed)) = todo.get(k) else {
+                return Ok(());
+            };
             let row = time_one(e, n, *seed)?;
             let mut g = shared.lock().map_err(|_| anyhow!("a job panicked"))?;
             g.0.push(row.clone());
             g.0.sort_by_key(order);
             g.1 += 1;
             crate::io_util::write_csv(path, &g.0)?;
-            let k = g.1;
-            (g.2)(&row, k, total);
-            Ok(())
-        })
-    });
-    result?;
+            let done = g.1;
+            (g.2)(&row, done, total);
+        }
+    };
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..jobs.max(1)).map(|_| scope.spawn(job)).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().map_err(|_| anyhow!("a job panicked"))?)
+            .collect::<Result<Vec<()>>>()
+    })?;
     let (rows, _, _) = shared.into_inner().map_err(|_| anyhow!("a job panicked"))?;
     Ok(rows)
 }
