@@ -95,3 +95,50 @@ fn every_subcommand_of_the_usage_block_exists() {
         "only {seen} subcommands in the README's usage block"
     );
 }
+
+/// The README's `console` examples of the quick commands (`shape`) print what it shows: tables
+/// word for word, JSON to 1e-12. The other examples make packings or read files the README
+/// names as placeholders (`packings/cube.json`), so they are exercised by the CLI tests instead.
+#[test]
+fn console_examples_of_quick_commands_print_what_the_readme_shows() {
+    let text = readme();
+    let mut checked = 0;
+    for block in text.split("```console\n").skip(1) {
+        let block = block.split("```").next().unwrap();
+        let mut lines = block.lines().peekable();
+        while let Some(line) = lines.next() {
+            let Some(cmd) = line.strip_prefix("$ superjam ") else {
+                continue;
+            };
+            let mut shown = Vec::new();
+            while let Some(next) = lines.peek() {
+                if next.starts_with("$ ") {
+                    break;
+                }
+                shown.push(lines.next().unwrap());
+            }
+            let args: Vec<&str> = cmd.split_whitespace().collect();
+            if args[0] != "shape" {
+                continue;
+            }
+            let out = Command::new(env!("CARGO_BIN_EXE_superjam"))
+                .args(&args)
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "superjam {cmd}");
+            let got = String::from_utf8(out.stdout).unwrap();
+            if args.contains(&"--json") {
+                let want: Value = serde_json::from_str(&shown.join("\n")).unwrap();
+                close(&want, &serde_json::from_str(&got).unwrap(), cmd);
+            } else {
+                assert_eq!(
+                    got.trim_end().lines().collect::<Vec<_>>(),
+                    shown,
+                    "superjam {cmd}"
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 2, "only {checked} README examples checked");
+}
