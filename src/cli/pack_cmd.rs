@@ -26,7 +26,7 @@ use std::process::ExitCode;
 /// Protocol 2's φ_i when not given: the paper's "φ_i ∼ 0.55".
 const DEFAULT_PHI_I: f64 = 0.55;
 /// The most particles a packing may have: the random initial placement tests every pair, so
-/// its cost grows as N² (about a minute at this N).
+/// its cost grows as N².
 pub const MAX_N: usize = 100_000;
 /// The most seeds one command runs.
 pub const MAX_SEEDS: u64 = 100_000;
