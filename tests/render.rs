@@ -6,7 +6,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use superjam::geometry::shape::ln_gamma;
 use superjam::geometry::{Pose, Shape};
 use superjam::io::{Packing, ProtocolRecord};
-use superjam::render::{render, Boundary, Coloring, Options, RenderError, View};
+use superjam::render::{render, Boundary, Coloring, Options, RenderError, RenderStats, View};
 
 fn packing(shape: &Shape, l: f64, poses: &[Pose]) -> Packing {
     Packing::new(shape, l, 0, ProtocolRecord::new("test"), poses)
@@ -17,18 +17,36 @@ fn superellipse_area(n: f64, a: f64, b: f64) -> f64 {
     4.0 * a * b * (2.0 * ln_gamma(1.0 + 1.0 / n) - ln_gamma(1.0 + 2.0 / n)).exp()
 }
 
-/// Pixels per length unit of a box of side `l` seen down an axis at `side` pixels: the box
-/// fills the image less the 4% margins.
-fn scale(l: f64, side: u32) -> f64 {
-    side as f64 * 0.92 / l
+/// Image side of the area tests.
+const SIDE: u32 = 1000;
+
+/// The area (length units²) the particles of `pk` cover in a SIDE × SIDE picture, from the
+/// covered pixels (box edges excluded) and the projection the render reports.
+fn area_seen(
+    pk: &Packing,
+    view: View,
+    boundary: Boundary,
+    slab: Option<f64>,
+) -> (f64, RenderStats) {
+    let opts = Options {
+        view,
+        boundary,
+        slab,
+        width: SIDE,
+        height: SIDE,
+    };
+    let out = render(pk, &Coloring::Uniform, &opts).unwrap();
+    assert_eq!(out.stats.unconverged, 0);
+    let s = out.stats.pixels_per_unit;
+    (
+        out.stats.coverage * (SIDE * SIDE) as f64 / (s * s),
+        out.stats,
+    )
 }
 
 #[test]
 fn silhouettes_have_the_projected_area() {
-    // Coverage counts the pixels showing a particle (box edges excluded).
     let l = 10.0;
-    let side = 1000;
-    let s = scale(l, side);
     // Round, cube-like, sharp-tipped, and at the largest aspect ratio (ASPECT_MAX seen side-on):
     // the corners of the supported range.
     let thin = 4.0 / superjam::geometry::ASPECT_MAX;
@@ -42,22 +60,15 @@ fn silhouettes_have_the_projected_area() {
     ] {
         let shape = Shape::new(p, [a, b, c]).unwrap();
         let pk = packing(&shape, l, &[Pose::at(Vector3::repeat(5.0))]);
-        let opts = Options {
-            view: View::Z,
-            boundary: Boundary::Wrap,
-            width: side,
-            height: side,
-            ..Options::default()
-        };
-        let out = render(&pk, &Coloring::Uniform, &opts).unwrap();
-        let got = out.stats.coverage * (side * side) as f64;
-        let want = superellipse_area(2.0 * p, a, b) * s * s;
-        // Rounding of the outline: the discrepancy is a fraction of the outline length (≤ 2π
-        // max(a, b) s) and averages out; 1/4 of the outline is a generous bound.
-        let outline = 2.0 * std::f64::consts::PI * a.max(b) * s;
+        let (got, stats) = area_seen(&pk, View::Z, Boundary::Wrap, None);
+        let want = superellipse_area(2.0 * p, a, b);
+        // Rounding of the outline: the discrepancy is a fraction of the outline's length in
+        // pixels (≤ 2π max(a, b) s) and averages out; 1/4 of it is a generous bound.
+        let s = stats.pixels_per_unit;
+        let outline_px = 2.0 * std::f64::consts::PI * a.max(b) * s;
         assert!(
-            (got - want).abs() < 0.25 * outline,
-            "p {p} ({a}, {b}): {got} px, want {want:.1}"
+            (got - want).abs() * s * s < 0.25 * outline_px,
+            "p {p} ({a}, {b}): area {got}, want {want}"
         );
     }
 }
@@ -67,26 +78,15 @@ fn a_rotated_ellipsoid_projects_to_its_ellipse() {
     // An ellipsoid with semi-axes (3, 1, 1) rotated by 90° about z lies along y: seen down z it
     // is the ellipse of semi-axes 1 (x) and 3 (y), down x the ellipse 3 (y) by 1 (z), and down y
     // a circle of radius 1.
-    let l = 10.0;
-    let side = 1000;
-    let s = scale(l, side);
     let shape = Shape::new(1.0, [3.0, 1.0, 1.0]).unwrap();
     let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
-    let pk = packing(&shape, l, &[Pose::new(Vector3::repeat(5.0), q)]);
+    let pk = packing(&shape, 10.0, &[Pose::new(Vector3::repeat(5.0), q)]);
     for (view, want) in [
         (View::Z, std::f64::consts::PI * 3.0),
         (View::X, std::f64::consts::PI * 3.0),
         (View::Y, std::f64::consts::PI),
     ] {
-        let opts = Options {
-            view,
-            boundary: Boundary::Wrap,
-            width: side,
-            height: side,
-            ..Options::default()
-        };
-        let out = render(&pk, &Coloring::Uniform, &opts).unwrap();
-        let got = out.stats.coverage * (side * side) as f64 / (s * s);
+        let (got, _) = area_seen(&pk, view, Boundary::Wrap, None);
         assert!(
             (got - want).abs() < 0.01 * want,
             "{view:?}: area {got}, want {want}"
@@ -99,29 +99,17 @@ fn periodic_images_are_cut_at_the_box() {
     // One sphere of radius 1 centred on a box corner: with Clip, its 8 images cut by the box
     // show, seen down z, as the four quarter discs at the corners of the square (area π);
     // with Wrap, one whole disc at the wrapped centre (0, 0, 0), half of it outside the box.
-    let l = 6.0;
-    let side = 1000;
-    let s = scale(l, side);
     let shape = Shape::sphere(1.0).unwrap();
-    let pk = packing(&shape, l, &[Pose::at(Vector3::new(0.0, 0.0, 0.0))]);
-    let clip = Options {
-        view: View::Z,
-        boundary: Boundary::Clip,
-        width: side,
-        height: side,
-        ..Options::default()
-    };
-    let out = render(&pk, &Coloring::Uniform, &clip).unwrap();
-    assert_eq!(out.stats.images, 8);
-    let area = out.stats.coverage * (side * side) as f64 / (s * s);
+    let pk = packing(&shape, 6.0, &[Pose::at(Vector3::new(0.0, 0.0, 0.0))]);
+    let (area, stats) = area_seen(&pk, View::Z, Boundary::Clip, None);
+    assert_eq!(stats.images, 8);
+    assert!((area - std::f64::consts::PI).abs() < 0.02, "{area}");
+    let (area, stats) = area_seen(&pk, View::Z, Boundary::Wrap, None);
+    assert_eq!(stats.images, 1);
     assert!((area - std::f64::consts::PI).abs() < 0.02, "{area}");
     // A slab of width 1 through the box centre holds no part of the sphere.
-    let slab = Options {
-        slab: Some(1.0),
-        ..clip.clone()
-    };
-    let out = render(&pk, &Coloring::Uniform, &slab).unwrap();
-    assert_eq!(out.stats.coverage, 0.0);
+    let (area, _) = area_seen(&pk, View::Z, Boundary::Clip, Some(1.0));
+    assert_eq!(area, 0.0);
 }
 
 #[test]

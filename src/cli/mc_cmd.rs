@@ -58,12 +58,7 @@ pub struct McArgs {
 
 pub fn run(args: McArgs) -> Result<ExitCode> {
     let shape = args.shape.shape()?;
-    usage_ensure!(
-        (2..=super::pack_cmd::MAX_N).contains(&args.n),
-        "--n must be in 2..={}, got {}",
-        super::pack_cmd::MAX_N,
-        args.n
-    );
+    super::pack_cmd::check_n(args.n)?;
     usage_ensure!(
         args.phi > 0.0 && args.phi < 1.0,
         "--phi must be in (0, 1), got {}",

@@ -28,6 +28,15 @@ const DEFAULT_PHI_I: f64 = 0.55;
 /// The most particles a packing may have: the random initial placement tests every pair, so
 /// its cost grows as N².
 pub const MAX_N: usize = 100_000;
+
+/// Checks `--n` against 2..=[`MAX_N`] (for every command that makes a packing or a chain).
+pub fn check_n(n: usize) -> Result<()> {
+    usage_ensure!(
+        (2..=MAX_N).contains(&n),
+        "--n must be in 2..={MAX_N}, got {n} (the random initial placement costs N² pair tests)"
+    );
+    Ok(())
+}
 /// The most seeds one command runs.
 pub const MAX_SEEDS: u64 = 100_000;
 /// Protocol 2's N_s when not given.
@@ -267,11 +276,7 @@ fn write(p: &Packing, path: &Path, format: Format) -> Result<()> {
 
 pub fn run(args: PackArgs) -> Result<ExitCode> {
     let shape = args.shape.shape()?;
-    usage_ensure!(
-        (2..=MAX_N).contains(&args.n),
-        "--n must be in 2..={MAX_N}, got {} (the random initial placement costs N² pair tests)",
-        args.n
-    );
+    check_n(args.n)?;
     usage_ensure!(
         (1..=MAX_SEEDS).contains(&args.seeds),
         "--seeds must be in 1..={MAX_SEEDS}, got {}",

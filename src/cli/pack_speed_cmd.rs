@@ -30,12 +30,7 @@ pub struct PackSpeedArgs {
 }
 
 pub fn run(args: PackSpeedArgs) -> Result<ExitCode> {
-    usage_ensure!(
-        (2..=super::pack_cmd::MAX_N).contains(&args.n),
-        "--n must be in 2..={}, got {}",
-        super::pack_cmd::MAX_N,
-        args.n
-    );
+    super::pack_cmd::check_n(args.n)?;
     usage_ensure!(
         (1..=100).contains(&args.seeds),
         "--seeds must be in 1..=100, got {}",

@@ -4,43 +4,9 @@ use super::usage_bail;
 use crate::io::Packing;
 use crate::render::{render, Boundary, ColorKey, Options, View, MAX_SIDE};
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum ColorArg {
-    /// One colour.
-    None,
-    /// The nematic body axis's lab direction as RGB.
-    Orientation,
-    /// Local nematic order over contacting neighbours (as `analyze` computes it).
-    LocalS2,
-    /// Local cubatic order over contacting neighbours.
-    LocalC4,
-    /// Number of contacts of each particle.
-    Contacts,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum ViewArg {
-    /// Along −(1, 1, 1), z up.
-    Iso,
-    /// Down the x axis, z up.
-    X,
-    /// Down the y axis, z up.
-    Y,
-    /// Down the z axis, y up.
-    Z,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum BoundaryArg {
-    /// Every periodic image reaching into the box, cut at its faces (the box looks full).
-    Clip,
-    /// Each particle once, whole, at its wrapped centre (as OVITO draws our XYZ export).
-    Wrap,
-}
 
 #[derive(Debug, Args)]
 #[command(
@@ -53,14 +19,14 @@ pub struct RenderArgs {
     #[arg(long)]
     out: PathBuf,
     /// Colour of each particle.
-    #[arg(long, value_enum, default_value_t = ColorArg::None)]
-    color: ColorArg,
+    #[arg(long, value_enum, default_value_t = ColorKey::None)]
+    color: ColorKey,
     /// Direction of the (orthographic) view.
-    #[arg(long, value_enum, default_value_t = ViewArg::Iso)]
-    view: ViewArg,
+    #[arg(long, value_enum, default_value_t = View::Iso)]
+    view: View,
     /// Particles crossing the box: cut at its faces, or drawn whole at wrapped centres.
-    #[arg(long, value_enum, default_value_t = BoundaryArg::Clip)]
-    boundary: BoundaryArg,
+    #[arg(long, value_enum, default_value_t = Boundary::Clip)]
+    boundary: Boundary,
     /// Show only a slab of this width (length units) through the box centre, normal to the view.
     #[arg(long)]
     slab: Option<f64>,
@@ -106,24 +72,10 @@ pub fn run(args: RenderArgs) -> Result<ExitCode> {
     }
     let packing = Packing::read(&args.packing)
         .with_context(|| format!("reading {}", args.packing.display()))?;
-    let key = match args.color {
-        ColorArg::None => ColorKey::None,
-        ColorArg::Orientation => ColorKey::Orientation,
-        ColorArg::LocalS2 => ColorKey::LocalS2,
-        ColorArg::LocalC4 => ColorKey::LocalC4,
-        ColorArg::Contacts => ColorKey::Contacts,
-    };
+    let key = args.color;
     let opts = Options {
-        view: match args.view {
-            ViewArg::Iso => View::Iso,
-            ViewArg::X => View::X,
-            ViewArg::Y => View::Y,
-            ViewArg::Z => View::Z,
-        },
-        boundary: match args.boundary {
-            BoundaryArg::Clip => Boundary::Clip,
-            BoundaryArg::Wrap => Boundary::Wrap,
-        },
+        view: args.view,
+        boundary: args.boundary,
         slab: args.slab,
         width,
         height,

@@ -25,8 +25,8 @@ use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 use trace::{Body, Hit, TraceCounts};
 
-/// Direction of view.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+/// Direction of view (also the `--view` values of `superjam render`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum View {
     /// Along −(1, 1, 1): the faces x = L, y = L and z = L face the camera, z up.
@@ -39,8 +39,8 @@ pub enum View {
     Z,
 }
 
-/// How particles that cross the periodic box are drawn.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+/// How particles that cross the periodic box are drawn (`--boundary`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Boundary {
     /// Every periodic image that reaches into the box, cut exactly at its faces.
@@ -93,10 +93,14 @@ pub enum Coloring {
 }
 
 /// The colourings a user can ask for by name (`--color`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum ColorKey {
+    /// One colour.
     None,
+    /// The lab direction of the nematic body axis as RGB.
     Orientation,
     /// Local nematic order S2_loc over contacting neighbours (eq. 11), as `analyze` computes it.
     LocalS2,

@@ -9,6 +9,7 @@
 
 use super::gallery::{self, PanelRow};
 use super::scatter::{self, Panel};
+use crate::io::Packing;
 use crate::pipeline::catalogue::{self, Entry};
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
@@ -43,30 +44,21 @@ fn compute(ctx: &Context) -> Result<Computed> {
     let more = survey::measure_table(ctx, "fig4_panels", &reqs, |packings| {
         let mut kept = Vec::new();
         for (k, (panel, e, color)) in panels().into_iter().enumerate() {
-            let mut best: Option<PanelRow> = None;
-            let mut best_packing = None;
+            let nematic = color == ColorKey::LocalS2;
+            let caption = if nematic {
+                format!("p = {}, w = {}: local nematic order", e.p, e.w1)
+            } else {
+                format!("superballs p = {}: local cubatic order", e.p)
+            };
+            let order = |r: &PanelRow| if nematic { r.s2 } else { r.c4 };
+            let mut best: Option<(PanelRow, &Packing)> = None;
             for p in packings[k * seeds..(k + 1) * seeds].iter().flatten() {
-                let name = if color == ColorKey::LocalS2 {
-                    format!("p = {}, w = {}: local nematic order", e.p, e.w1)
-                } else {
-                    format!("superballs p = {}: local cubatic order", e.p)
-                };
-                let row = PanelRow::new(ctx, "fig4_panels", panel, &e, p, color, name)?;
-                let order = |r: &PanelRow| {
-                    if color == ColorKey::LocalS2 {
-                        r.s2
-                    } else {
-                        r.c4
-                    }
-                };
-                if best.as_ref().is_none_or(|b| order(&row) > order(b)) {
-                    best = Some(row);
-                    best_packing = Some(p);
+                let row = PanelRow::new(ctx, "fig4_panels", panel, &e, p, color, caption.clone())?;
+                if best.as_ref().is_none_or(|(b, _)| order(&row) > order(b)) {
+                    best = Some((row, p));
                 }
             }
-            if let (Some(row), Some(p)) = (best, best_packing) {
-                kept.push((row, p));
-            }
+            kept.extend(best);
         }
         gallery::keep(ctx, kept)
     })?;
