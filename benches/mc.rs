@@ -6,8 +6,8 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use superjam::geometry::Shape;
-use superjam::protocol::compress::Protocol1Params;
 use superjam::protocol::mc::McParams;
+use superjam::protocol::params::JamParams;
 use superjam::protocol::thermal::start_at;
 
 fn bench(c: &mut Criterion) {
@@ -19,7 +19,7 @@ fn bench(c: &mut Criterion) {
         ("superball_p1.5", Shape::new(1.5, [1.0; 3]).unwrap()),
         ("p0.85_0.7_1_2", Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap()),
     ] {
-        let p1 = Protocol1Params::for_shape(&shape);
+        let p1 = JamParams::for_shape(&shape);
         let params = McParams::for_shape(&shape);
         let mut mc = start_at(&shape, n, 0.55, 1, &p1, params).expect("chain");
         mc.run_to(params.tune_sweeps, |_| {});

@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use superjam::geometry::Shape;
-use superjam::protocol::compress::Protocol1Params;
+use superjam::protocol::params::JamParams;
 use superjam::protocol::run::{pack, PackRequest};
 use superjam::render::{render, Coloring, Options};
 
@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
             shape: shape.spec(),
             n: 400,
             seed: 1,
-            params: Protocol1Params::for_shape(&shape),
+            params: JamParams::for_shape(&shape),
             thermal: None,
         };
         let packing = pack(&req, |_| {}).expect("packing");

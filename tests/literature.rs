@@ -10,7 +10,7 @@
 use superjam::geometry::Shape;
 use superjam::pipeline::literature;
 use superjam::pipeline::survey::{self, Row};
-use superjam::protocol::compress::Protocol1Params;
+use superjam::protocol::params::JamParams;
 use superjam::protocol::run::{pack, PackRequest};
 
 /// Spheres at the paper's N = 400, seeds 1–30, against an independent run of the same protocol:
@@ -33,7 +33,7 @@ fn spheres_at_n400_match_lammps_and_random_close_packing() {
                     shape: spec,
                     n: 400,
                     seed,
-                    params: Protocol1Params::for_shape(&Shape::try_from(spec).unwrap()),
+                    params: JamParams::for_shape(&Shape::try_from(spec).unwrap()),
                     thermal: None,
                 },
                 |_| {},

@@ -5,12 +5,12 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use superjam::geometry::Shape;
 use superjam::io::Cache;
-use superjam::protocol::compress::Protocol1Params;
 use superjam::protocol::mc::{carnahan_starling, HardMc, McError, McParams};
+use superjam::protocol::params::JamParams;
 use superjam::protocol::thermal::{start_at, thermalise, ThermalError, ThermalParams};
 
 fn chain(shape: &Shape, n: usize, phi: f64, seed: u64, params: McParams) -> HardMc {
-    let p1 = Protocol1Params::for_shape(shape);
+    let p1 = JamParams::for_shape(shape);
     start_at(shape, n, phi, seed, &p1, params).unwrap()
 }
 
@@ -217,7 +217,7 @@ fn a_resumed_chain_is_the_same_chain() {
 #[test]
 fn a_longer_chain_continues_from_the_cache() {
     let shape = Shape::new(1.0, [1.0, 1.0, 2.0]).unwrap();
-    let p1 = Protocol1Params::for_shape(&shape);
+    let p1 = JamParams::for_shape(&shape);
     let dir = tempfile::tempdir().unwrap();
     let cache = Cache::new(dir.path());
     let thermal = |sweeps| ThermalParams {
@@ -271,7 +271,7 @@ fn bad_starts_are_refused() {
         overlapping,
         Err(McError::Overlapping { overlaps: 1, .. })
     ));
-    let p1 = Protocol1Params::for_shape(&shape);
+    let p1 = JamParams::for_shape(&shape);
     let jammed = start_at(&shape, 64, 0.8, 1, &p1, params);
     assert!(
         matches!(jammed, Err(ThermalError::Jammed { .. })),

@@ -307,13 +307,13 @@ fn shards_merged_equal_one_whole_run() {
 /// not recompute it), and a run without failures removes the list.
 #[test]
 fn failed_packings_are_listed_not_tabulated() {
-    use superjam::protocol::compress::Protocol1Params;
+    use superjam::protocol::params::JamParams;
     let dir = tempfile::tempdir().unwrap();
     let c = ctx(dir.path(), Scale::Smoke);
     let sphere = [superjam::pipeline::catalogue::Entry::new(1.0, 1.0, 1.0)];
-    let good = survey::requests_with(&c, &sphere, 1, Protocol1Params::for_shape).unwrap();
+    let good = survey::requests_with(&c, &sphere, 1, JamParams::for_shape).unwrap();
     let mut bad = good.clone();
-    bad[0].params.max_steps = 1;
+    bad[0].params.compression.max_steps = 1;
     bad[0].seed += 1;
     let reqs: Vec<_> = good.iter().chain(&bad).cloned().collect();
     let count = |packings: &[Option<superjam::io::Packing>]| {

@@ -6,8 +6,10 @@ use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
 use superjam::minimize::{FireParams, Method, StopReason};
 use superjam::pipeline::cached::{cache_key, pack_cached};
-use superjam::protocol::compress::{jam, relax, Protocol1Params, ProtocolError};
+use superjam::protocol::compress::jam;
 use superjam::protocol::init::random_dilute;
+use superjam::protocol::params::{Criterion, JamParams, Minimisers};
+use superjam::protocol::relax::{relax, ProtocolError};
 use superjam::protocol::run::{pack, PackRequest};
 use superjam::protocol::search::SearchMethod;
 
@@ -16,7 +18,7 @@ fn req(spec: ShapeSpec, n: usize, seed: u64) -> PackRequest {
         shape: spec,
         n,
         seed,
-        params: Protocol1Params::for_shape(&Shape::try_from(spec).unwrap()),
+        params: JamParams::for_shape(&Shape::try_from(spec).unwrap()),
         thermal: None,
     }
 }
@@ -99,7 +101,7 @@ fn secant_and_bisection_find_the_same_kind_of_packing() {
             .enumerate()
         {
             let mut r = req(sphere(), 64, seed);
-            r.params.search = search;
+            r.params.onset.search = search;
             let p = pack(&r, |_| {}).unwrap();
             let s = p.summary.as_ref().unwrap();
             assert_eq!(
@@ -140,7 +142,8 @@ fn packings_are_deterministic_across_thread_counts() {
         let forced = |t| {
             in_pool(t).install(|| {
                 let shape = Shape::try_from(r.shape).unwrap();
-                let mut s = random_dilute(&shape, r.n, r.params.phi_init, r.seed).unwrap();
+                let mut s =
+                    random_dilute(&shape, r.n, r.params.compression.phi_init, r.seed).unwrap();
                 s.parallel_min_pairs = Some(0);
                 let j = jam(s, &r.params, |_| {}).unwrap();
                 (j.phi.to_bits(), j.system.centers, j.system.orient)
@@ -159,9 +162,9 @@ fn packings_are_deterministic_across_thread_counts() {
 fn the_overshoot_test_keeps_packings_whose_verdict_it_shares() {
     let superellipsoid = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap().spec();
     for r in [req(sphere(), 32, 7), req(superellipsoid, 24, 3)] {
-        assert!(r.params.overshoot.is_some(), "on by default");
+        assert!(r.params.compression.overshoot.is_some(), "on by default");
         let mut off = r.clone();
-        off.params.overshoot = None;
+        off.params.compression.overshoot = None;
         let (a, b) = (pack(&r, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
         assert_eq!(a.particles, b.particles);
         assert_eq!(a.box_length.to_bits(), b.box_length.to_bits());
@@ -211,19 +214,19 @@ fn the_overshoot_test_keeps_packings_whose_verdict_it_shares() {
 fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
     let shape = Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap();
     let r = req(shape.spec(), 24, 3);
-    assert!(r.params.stop_at_balance, "on by default");
-    let s = random_dilute(&shape, r.n, r.params.phi_init, r.seed).unwrap();
+    assert!(r.params.criterion.stop_at_balance, "on by default");
+    let s = random_dilute(&shape, r.n, r.params.compression.phi_init, r.seed).unwrap();
     let mut jammed = jam(s, &r.params, |_| {}).unwrap().system;
     // well past onset, from the onset packing rescaled: a long jammed minimisation
     let l = jammed.pbc.length() * (1.0f64 - 0.01).cbrt();
     jammed.rescale_box(l).unwrap();
     let relaxed = |stop_at_balance: bool| {
         let mut s = jammed.clone();
-        let params = Protocol1Params {
+        let criterion = Criterion {
             stop_at_balance,
-            ..r.params
+            ..r.params.criterion
         };
-        let out = relax(&mut s, &params, None).unwrap();
+        let out = relax(&mut s, &r.params.minimisers, &criterion, None).unwrap();
         let k = s.coords_per_particle();
         let mut g = vec![0.0; s.n() * k];
         let u = s.energy_grad(&mut g).unwrap();
@@ -240,14 +243,14 @@ fn the_balance_stop_ends_jammed_minimisations_at_the_criterion() {
         "{} vs {b_on}",
         on.balance
     );
-    let delta = r.params.force_balance_tol;
+    let delta = r.params.criterion.force_balance_tol;
     assert!(on.balance < delta && off.balance < delta);
     assert!(on.evaluations < off.evaluations, "{on:?} {off:?}");
     assert!(u_on >= u_off * (1.0 - 1e-9), "{u_on:e} < {u_off:e}");
 
     let sph = req(sphere(), 32, 7);
     let mut off = sph.clone();
-    off.params.stop_at_balance = false;
+    off.params.criterion.stop_at_balance = false;
     let (a, b) = (pack(&sph, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
     assert_eq!(a.particles, b.particles);
     assert_eq!(
@@ -268,18 +271,22 @@ fn an_unresolved_minimisation_names_the_minimisers_that_ran() {
     for (main, second, name) in [
         (
             Method::Fire(FireParams::default()),
-            r.params.minimizer,
+            r.params.minimisers.minimizer,
             "FIRE",
         ),
-        (r.params.minimizer, r.params.confirm, "L-BFGS"),
+        (
+            r.params.minimisers.minimizer,
+            r.params.minimisers.confirm,
+            "L-BFGS",
+        ),
     ] {
-        let params = Protocol1Params {
+        let minimisers = Minimisers {
             minimizer: main,
             confirm: second,
             max_iterations: 5,
-            ..r.params
+            ..r.params.minimisers
         };
-        let err = relax(&mut dense.clone(), &params, None).unwrap_err();
+        let err = relax(&mut dense.clone(), &minimisers, &r.params.criterion, None).unwrap_err();
         let ProtocolError::Unresolved { reason, tried, .. } = &err else {
             panic!("{err}");
         };
@@ -300,20 +307,24 @@ fn the_walk_predictor_changes_the_walk_and_is_on_for_p_below_one() {
     for (p, on) in [(1.0, false), (1.5, false), (0.85, true)] {
         let shape = Shape::new(p, [0.8, 1.0, 1.25]).unwrap();
         assert_eq!(
-            Protocol1Params::for_shape(&shape).walk_predictor,
+            JamParams::for_shape(&shape).compression.walk_predictor,
             on,
             "p = {p}"
         );
     }
-    assert!(!Protocol1Params::for_shape(&Shape::sphere(1.0).unwrap()).walk_predictor);
-    assert!(!Protocol1Params::default().walk_predictor);
+    assert!(
+        !JamParams::for_shape(&Shape::sphere(1.0).unwrap())
+            .compression
+            .walk_predictor
+    );
+    assert!(!JamParams::default().compression.walk_predictor);
     let shape = Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap();
     let mut changed = 0;
     for seed in 1..=3 {
         let on = req(shape.spec(), 24, seed);
-        assert!(on.params.walk_predictor, "on for p < 1");
+        assert!(on.params.compression.walk_predictor, "on for p < 1");
         let mut off = on.clone();
-        off.params.walk_predictor = false;
+        off.params.compression.walk_predictor = false;
         let (a, b) = (pack(&on, |_| {}).unwrap(), pack(&off, |_| {}).unwrap());
         for p in [&a, &b] {
             let s = p.summary.as_ref().unwrap();
@@ -333,7 +344,7 @@ fn the_walk_predictor_changes_the_walk_and_is_on_for_p_below_one() {
 /// criterion and the walk's predictor existed read as the run they describe: none of them.
 #[test]
 fn older_protocol_parameters_read_without_the_newer_options() {
-    let mut v = serde_json::to_value(Protocol1Params::default()).unwrap();
+    let mut v = serde_json::to_value(JamParams::default()).unwrap();
     let m = v.as_object_mut().unwrap();
     for key in [
         "preconditioner",
@@ -343,12 +354,15 @@ fn older_protocol_parameters_read_without_the_newer_options() {
     ] {
         assert!(m.remove(key).is_some(), "{key}");
     }
-    let p: Protocol1Params = serde_json::from_value(v).unwrap();
-    assert_eq!(p.preconditioner, None);
-    assert_eq!(p.overshoot, None);
-    assert!(!p.stop_at_balance);
-    assert!(!p.walk_predictor);
-    assert_eq!(p.delta_phi, Protocol1Params::default().delta_phi);
+    let p: JamParams = serde_json::from_value(v).unwrap();
+    assert_eq!(p.minimisers.preconditioner, None);
+    assert_eq!(p.compression.overshoot, None);
+    assert!(!p.criterion.stop_at_balance);
+    assert!(!p.compression.walk_predictor);
+    assert_eq!(
+        p.compression.delta_phi,
+        JamParams::default().compression.delta_phi
+    );
 }
 
 /// The file round trip is exact, and a truncated file is a clear error.
@@ -379,7 +393,7 @@ fn cache_hits_invalidates_detects_corruption_and_resumes() {
     assert_eq!(p1, p1b);
     // any input changes the key
     let mut r2 = r1.clone();
-    r2.params.u_tol = 2e-10;
+    r2.params.criterion.u_tol = 2e-10;
     assert_ne!(cache_key(&r1).unwrap(), cache_key(&r2).unwrap());
     let mut r3 = r1.clone();
     r3.seed = 2;

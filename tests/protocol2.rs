@@ -6,8 +6,8 @@ use std::process::{Command, Output};
 use superjam::geometry::{order::global_order, Shape};
 use superjam::io::Cache;
 use superjam::pipeline::cached::pack_cached;
-use superjam::protocol::compress::Protocol1Params;
 use superjam::protocol::mc::McParams;
+use superjam::protocol::params::JamParams;
 use superjam::protocol::run::PackRequest;
 use superjam::protocol::thermal::ThermalParams;
 
@@ -167,7 +167,7 @@ fn protocol2_packing_records_its_thermal_start() {
         shape: shape.spec(),
         n: 32,
         seed: 3,
-        params: Protocol1Params::for_shape(&shape),
+        params: JamParams::for_shape(&shape),
         thermal: Some(ThermalParams {
             phi_i: 0.5,
             sweeps: 300,
@@ -214,7 +214,7 @@ fn protocol2_above_jamming_is_a_recorded_failure() {
         shape: shape.spec(),
         n: 32,
         seed: 1,
-        params: Protocol1Params::for_shape(&shape),
+        params: JamParams::for_shape(&shape),
         thermal: Some(ThermalParams {
             phi_i: 0.8,
             sweeps: 10,

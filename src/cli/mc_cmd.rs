@@ -7,8 +7,8 @@ use super::usage_ensure;
 use crate::geometry::order::global_order;
 use crate::geometry::Pose;
 use crate::io::{Cache, Packing, ProtocolRecord};
-use crate::protocol::compress::Protocol1Params;
 use crate::protocol::mc::McParams;
+use crate::protocol::params::JamParams;
 use crate::protocol::thermal::{thermalise, ThermalParams};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -83,7 +83,7 @@ pub fn run(args: McArgs) -> Result<ExitCode> {
         sweeps: args.sweeps,
         mc,
     };
-    let params = Protocol1Params::for_shape(&shape);
+    let params = JamParams::for_shape(&shape);
     let cache = Cache::new(&args.cache);
     let bar = ProgressBar::new(args.sweeps).with_style(
         ProgressStyle::with_template(

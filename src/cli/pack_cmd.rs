@@ -8,11 +8,13 @@ use crate::energy::GaussNewtonParams;
 use crate::io::{write_gsd, write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
 use crate::pipeline::cached::pack_cached;
-use crate::protocol::compress::{
-    protocol_lbfgs, protocol_lbfgs_memory, walk_predictor_pays, Progress, Protocol1Params,
-};
+use crate::protocol::compress::Progress;
 use crate::protocol::mc::McParams;
 use crate::protocol::objective::BalanceTest;
+use crate::protocol::params::{
+    protocol_lbfgs, protocol_lbfgs_memory, walk_predictor_pays, Compression, Criterion, JamParams,
+    Minimisers, Onset,
+};
 use crate::protocol::run::PackRequest;
 use crate::protocol::search::SearchMethod;
 use crate::protocol::thermal::ThermalParams;
@@ -66,6 +68,34 @@ pub enum SearchArg {
     Bisection,
 }
 
+impl MinimizerArg {
+    /// The flag's value for the protocol's default main minimiser.
+    fn default_main() -> MinimizerArg {
+        match Minimisers::default().minimizer {
+            Method::Lbfgs(_) => MinimizerArg::Lbfgs,
+            Method::Fire(_) => MinimizerArg::Fire,
+        }
+    }
+}
+
+impl From<SearchMethod> for SearchArg {
+    fn from(m: SearchMethod) -> SearchArg {
+        match m {
+            SearchMethod::Secant => SearchArg::Secant,
+            SearchMethod::Bisection => SearchArg::Bisection,
+        }
+    }
+}
+
+impl From<SearchArg> for SearchMethod {
+    fn from(a: SearchArg) -> SearchMethod {
+        match a {
+            SearchArg::Secant => SearchMethod::Secant,
+            SearchArg::Bisection => SearchMethod::Bisection,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 #[command(
     after_help = "Example:\n  superjam pack --p 1.5 --axes 1,1,1 --n 400 --seed 1 --seeds 5 --out packings/cube.json"
@@ -111,33 +141,33 @@ pub struct PackArgs {
     #[arg(long)]
     mc_sweeps: Option<u64>,
     /// Compression step Δφ near jamming.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = Compression::default().delta_phi)]
     delta_phi: f64,
     /// Larger compression step used until the first jammed state (then the protocol returns to
     /// the last unjammed packing and continues with --delta-phi); equal to --delta-phi disables it.
-    #[arg(long, default_value_t = 1e-2)]
+    #[arg(long, default_value_t = Compression::default().fast_delta_phi)]
     fast_delta_phi: f64,
     /// Energy tolerance per particle U_tol.
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = Criterion::default().u_tol)]
     u_tol: f64,
     /// Energy per particle at which a sphere packing's contact network is measured: the search
     /// goes on from the U_tol packing to onset (finite pressure adds contacts); equal to --u-tol
     /// to stop there.
-    #[arg(long, default_value_t = 1e-16)]
+    #[arg(long, default_value_t = Onset::default().onset_u_tol)]
     onset_u_tol: f64,
     /// Go on to --onset-u-tol for every shape; by default other shapes than spheres report the
     /// paper's packing at U_tol.
     #[arg(long)]
     onset_all_shapes: bool,
     /// Force-balance threshold Δ.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = Criterion::default().force_balance_tol)]
     force_balance: f64,
     /// How the bracket around onset is narrowed: a secant step on √(U/N) safeguarded by
     /// bisection, or plain bisection.
-    #[arg(long, value_enum, default_value_t = SearchArg::Secant)]
+    #[arg(long, value_enum, default_value_t = Onset::default().search.into())]
     search: SearchArg,
     /// Main minimiser (the other one confirms).
-    #[arg(long, value_enum, default_value_t = MinimizerArg::Lbfgs)]
+    #[arg(long, value_enum, default_value_t = MinimizerArg::default_main())]
     minimizer: MinimizerArg,
     /// L-BFGS memory: the number of (step, gradient change) pairs kept. Default 30, for spheres
     /// 20 (`protocol_lbfgs_memory`).
@@ -163,16 +193,16 @@ pub struct PackArgs {
     /// Stop each minimisation at the first point where the jammed criterion holds (U/N > --u-tol,
     /// force balance < --force-balance), rather than at the gradient tolerance that bounds it.
     /// Not for spheres.
-    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    #[arg(long, default_value_t = Criterion::default().stop_at_balance, action = clap::ArgAction::Set)]
     stop_at_balance: bool,
     /// Start each --delta-phi step of the walk to onset from the extrapolation of the two
     /// packings before it, rather than from an affine compression of the last one. Default:
     /// true for p < 1, false otherwise (`walk_predictor_pays`).
     #[arg(long, action = clap::ArgAction::Set)]
     walk_predictor: Option<bool>,
-    /// Iterations per minimisation round (a minimisation gets up to 8 rounds before the
-    /// protocol gives up with an error). FIRE as the main minimiser can need more near onset.
-    #[arg(long, default_value_t = Protocol1Params::default().max_iterations as u64,
+    /// Iterations per minimisation round (a minimisation gets a fixed number of rounds,
+    /// `MINIMISATION_ROUNDS`, before the protocol gives up with an error that names them). FIRE as the main minimiser can need more near onset.
+    #[arg(long, default_value_t = Minimisers::default().max_iterations as u64,
           value_parser = clap::value_parser!(u64).range(1..))]
     max_iterations: u64,
 }
@@ -367,39 +397,46 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
     let memory = args
         .lbfgs_memory
         .unwrap_or_else(|| protocol_lbfgs_memory(&shape));
-    let params = Protocol1Params {
-        delta_phi: args.delta_phi,
-        fast_delta_phi: args.fast_delta_phi,
-        u_tol: args.u_tol,
-        onset_u_tol: args.onset_u_tol,
-        onset_all_shapes: args.onset_all_shapes,
-        force_balance_tol: args.force_balance,
-        search: match args.search {
-            SearchArg::Secant => SearchMethod::Secant,
-            SearchArg::Bisection => SearchMethod::Bisection,
+    let d = JamParams::default();
+    let params = JamParams {
+        compression: Compression {
+            delta_phi: args.delta_phi,
+            fast_delta_phi: args.fast_delta_phi,
+            overshoot: (args.overshoot_balance > 0.0).then_some(BalanceTest {
+                force_balance_tol: args.overshoot_balance,
+                u_min: args.overshoot_u,
+            }),
+            walk_predictor: args
+                .walk_predictor
+                .unwrap_or_else(|| walk_predictor_pays(&shape)),
+            ..d.compression
         },
-        minimizer: match args.minimizer {
-            MinimizerArg::Lbfgs => Method::Lbfgs(protocol_lbfgs(memory)),
-            MinimizerArg::Fire => Method::Fire(FireParams::default()),
+        criterion: Criterion {
+            u_tol: args.u_tol,
+            force_balance_tol: args.force_balance,
+            stop_at_balance: args.stop_at_balance,
         },
-        confirm: match args.minimizer {
-            MinimizerArg::Lbfgs => Method::Fire(FireParams::default()),
-            MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(memory)),
+        onset: Onset {
+            search: args.search.into(),
+            onset_u_tol: args.onset_u_tol,
+            onset_all_shapes: args.onset_all_shapes,
         },
-        preconditioner: (args.precondition_shift > 0.0).then_some(GaussNewtonParams {
-            shift: args.precondition_shift,
-            refresh: args.precondition_refresh,
-        }),
-        overshoot: (args.overshoot_balance > 0.0).then_some(BalanceTest {
-            force_balance_tol: args.overshoot_balance,
-            u_min: args.overshoot_u,
-        }),
-        stop_at_balance: args.stop_at_balance,
-        walk_predictor: args
-            .walk_predictor
-            .unwrap_or_else(|| walk_predictor_pays(&shape)),
-        max_iterations: args.max_iterations as usize,
-        ..Protocol1Params::default()
+        minimisers: Minimisers {
+            minimizer: match args.minimizer {
+                MinimizerArg::Lbfgs => Method::Lbfgs(protocol_lbfgs(memory)),
+                MinimizerArg::Fire => Method::Fire(FireParams::default()),
+            },
+            confirm: match args.minimizer {
+                MinimizerArg::Lbfgs => Method::Fire(FireParams::default()),
+                MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(memory)),
+            },
+            preconditioner: (args.precondition_shift > 0.0).then_some(GaussNewtonParams {
+                shift: args.precondition_shift,
+                refresh: args.precondition_refresh,
+            }),
+            max_iterations: args.max_iterations as usize,
+            ..d.minimisers
+        },
     };
     let cache = Cache::new(&args.cache);
     let multi = MultiProgress::new();

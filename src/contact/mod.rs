@@ -281,7 +281,7 @@ pub fn contact(
         return c;
     }
     // A copy of the warm start's anchors, made in place (here and in `contact_with`): a helper
-    // returning the copy, or taking a closure, cost the ellipsoid solve bench 257 -> 280 ns.
+    // returning the copy, or taking a closure, was measurably slower (docs/decisions/0006).
     let mut anchors = warm.map_or_else(PairAnchors::default, |w| w.anchors);
     let from = Warm {
         start: warm.map(WarmStart::start),
@@ -363,8 +363,7 @@ fn dispatch(
     let p = shape_i.p();
     let order: &[Method] = if settings.special_cases && p == 1.0 {
         // p = 1, cold or warm: Perram–Wertheim's 1-D Newton in λ, C(λ) solved by its adjugate,
-        // is the cheapest (contact_speed_accuracy: warm 185 ns against the primal's 208 ns; a
-        // jammed prolate packing's evaluation 0.35 against 0.39 ms).
+        // is the cheapest (data/contact_speed_accuracy.csv; docs/decisions/0006).
         &[Method::PerramWertheim, Method::Primal, Method::Support]
     } else if p >= 1.0 {
         &[Method::Primal, Method::Support]

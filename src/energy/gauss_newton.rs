@@ -18,11 +18,9 @@
 //! M has a k×k block (k = 6, or 3 for spheres) per particle and per pair in contact. Its exact
 //! Cholesky factor fills in to about half of a dense one at N = 400 (a small 3D network), and a
 //! solve with it costs more than an energy evaluation; the block incomplete factor IC(0) keeps
-//! L to M's own block pattern (block row I of L has the blocks of M's lower triangle): at
-//! N = 400 (prolate, jammed) a solve costs a quarter of an energy evaluation (0.11 against
-//! 0.45 ms) and a build about four (1.8 ms). Prolate w = 1.5,
-//! N = 400, seeds 1–5, five-seed median wall time: 41.8 s plain, 34.2 s with the exact factor,
-//! 16.8 s with IC(0) (shift 0.1; 0.03 gave 20.7 s and 0.3 25.0 s).
+//! L to M's own block pattern (block row I of L has the blocks of M's lower triangle), so a
+//! solve costs a fraction of an evaluation and a build a few. The timings that chose IC(0) and
+//! its shift are in docs/decisions/0006-evidence-from-the-source.md.
 //!
 //! The factor is the same bits on every run: blocks are accumulated in contact order, and the
 //! factorisation and solves are sequential in particle order. IC(0) can break down (a pivot
@@ -36,8 +34,8 @@ use serde::{Deserialize, Serialize};
 /// Settings of the Gauss–Newton preconditioner.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GaussNewtonParams {
-    /// μ relative to the mean diagonal of the contact sum. Dimensionless. Default 0.1 (module
-    /// docs: the five-seed medians that chose it).
+    /// μ relative to the mean diagonal of the contact sum. Dimensionless. Default 0.1 (chosen by
+    /// the timings in docs/decisions/0006-evidence-from-the-source.md).
     pub shift: f64,
     /// L-BFGS directions between rebuilds from the current contacts (the network and its
     /// stiffnesses change as the minimiser moves). Default 20.

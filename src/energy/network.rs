@@ -10,7 +10,7 @@ use serde::Serialize;
 pub const MIN_CONTACTS: usize = 4;
 
 /// Summary of a contact network.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Network {
     /// Contacts between non-rattlers.
     pub n_contacts: usize,

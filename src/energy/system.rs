@@ -437,11 +437,9 @@ impl System {
                 }
             }
         };
-        // In parallel only where it pays (benches/system.rs, two threads against one): never for
-        // the closed sphere form (~10 ns a pair; rayon's hand-off and merging the chunks cost
-        // more at every N measured: 27 against 59 µs at N = 400, 253 against 401 µs at 3200), for
-        // superellipsoid lists of ≥ 4 chunks (N = 400: ellipsoids 234 → 172 µs, superballs
-        // p = 1.5 263 → 205 µs) but not below (N = 100: 60 against 74 µs).
+        // In parallel only where it pays (benches/system.rs, two threads against one; the
+        // timings are in docs/decisions/0006): never for the closed sphere form, whose pairs
+        // cost less than rayon's hand-off, and for superellipsoid lists of ≥ 4 chunks only.
         let min_pairs = self.parallel_min_pairs.unwrap_or(if closed_sphere {
             usize::MAX
         } else {
@@ -710,7 +708,7 @@ mod tests {
             }
             let tested = s.counters.solves + skips;
             // of the pairs that were solved or skipped (not counting those the boxes or the
-            // certificate rejected), measured 61% (p = 0.85) and 42% (p = 1); a third catches
+            // certificate rejected), well over half are skipped on these paths; a third catches
             // limits that are lost (reset by every evaluation, or never renewed)
             assert!(skips * 3 > tested, "p = {p}: {skips} skips of {tested}");
         }

@@ -1,8 +1,8 @@
 //! Fast evaluation of t^e for t ≥ 0 and a fixed exponent e.
 //!
 //! The contact solvers raise every coordinate to the shape exponent 2p (implicit form) or the dual
-//! exponent q = 2p/(2p − 1) (support form) several times per iteration. `powf` costs ~20 ns; the
-//! exponents of the paper (p = 0.75, 1.25, 1.5, 2, …) are often integers, half-integers or
+//! exponent q = 2p/(2p − 1) (support form) several times per iteration, and `powf` is the dearest
+//! operation there. The exponents of the paper (p = 0.75, 1.25, 1.5, 2, …) are often integers, half-integers or
 //! quarters, for which products and square roots are exact to rounding and several times faster.
 
 use std::cell::Cell;

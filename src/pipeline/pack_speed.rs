@@ -6,7 +6,7 @@
 //! it, skipping every (shape, N, seed) it already holds for this engine version.
 
 use super::catalogue::Entry;
-use crate::protocol::compress::Protocol1Params;
+use crate::protocol::params::JamParams;
 use crate::protocol::run::{pack, PackRequest};
 use anyhow::{anyhow, Context, Result};
 use serde::{Deserialize, Serialize};
@@ -131,7 +131,7 @@ fn time_one(e: &Entry, n: usize, seed: u64) -> Result<Row> {
         shape: shape.spec(),
         n,
         seed,
-        params: Protocol1Params::for_shape(&shape),
+        params: JamParams::for_shape(&shape),
         thermal: None,
     };
     let pool = rayon::ThreadPoolBuilder::new()

@@ -7,7 +7,7 @@ use super::catalogue::{Entry, Family};
 use super::stage::{Computed, Context};
 use crate::geometry::Shape;
 use crate::io::Packing;
-use crate::protocol::compress::Protocol1Params;
+use crate::protocol::params::JamParams;
 use crate::protocol::run::PackRequest;
 use anyhow::{anyhow, Context as _, Result};
 use serde::{Deserialize, Serialize};
@@ -61,7 +61,7 @@ impl Row {
 
 /// The requests of a survey: every entry × the scale's seeds, in that order.
 pub fn requests(ctx: &Context, entries: &[Entry]) -> Result<Vec<PackRequest>> {
-    requests_with(ctx, entries, ctx.scale.seeds(), Protocol1Params::for_shape)
+    requests_with(ctx, entries, ctx.scale.seeds(), JamParams::for_shape)
 }
 
 /// Every entry × seeds `SEED`, …, `SEED + seeds − 1` at the scale's N, with `params(shape)`.
@@ -69,7 +69,7 @@ pub fn requests_with(
     ctx: &Context,
     entries: &[Entry],
     seeds: u64,
-    params: impl Fn(&Shape) -> Protocol1Params,
+    params: impl Fn(&Shape) -> JamParams,
 ) -> Result<Vec<PackRequest>> {
     let mut out = Vec::new();
     for e in entries {

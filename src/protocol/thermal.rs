@@ -17,9 +17,11 @@
 //! longest cached prefix (the chain is a pure function of its identity), and an interrupted
 //! chain from its last checkpoint.
 
-use super::compress::{relax, set_phi, Protocol1Params, ProtocolError};
+use super::compress::set_phi;
 use super::init::{random_dilute, InitError};
 use super::mc::{HardMc, McError, McParams, McState};
+use super::params::JamParams;
+use super::relax::{relax, ProtocolError};
 use crate::energy::System;
 use crate::geometry::{PeriodicBox, Shape, ShapeSpec};
 use crate::io::{Cache, CacheError, CacheKey};
@@ -65,7 +67,7 @@ struct ChainId<'a> {
     phi_i: f64,
     mc: &'a McParams,
     /// The soft compression's settings.
-    protocol1: &'a Protocol1Params,
+    protocol1: &'a JamParams,
 }
 
 /// The cache key of the chain's checkpoint after `sweeps` sweeps.
@@ -73,7 +75,7 @@ pub fn chain_key(
     shape: &Shape,
     n: usize,
     seed: u64,
-    params: &Protocol1Params,
+    params: &JamParams,
     thermal: &ThermalParams,
     sweeps: u64,
 ) -> Result<CacheKey, CacheError> {
@@ -90,7 +92,7 @@ fn index_key(
     shape: &Shape,
     n: usize,
     seed: u64,
-    params: &Protocol1Params,
+    params: &JamParams,
     thermal: &ThermalParams,
 ) -> Result<CacheKey, CacheError> {
     CacheKey::new("mc-chain-index", &chain_id(shape, n, seed, params, thermal))
@@ -100,7 +102,7 @@ fn chain_id<'a>(
     shape: &Shape,
     n: usize,
     seed: u64,
-    params: &'a Protocol1Params,
+    params: &'a JamParams,
     thermal: &'a ThermalParams,
 ) -> ChainId<'a> {
     ChainId {
@@ -128,19 +130,19 @@ pub fn start_at(
     n: usize,
     phi_i: f64,
     seed: u64,
-    params: &Protocol1Params,
+    params: &JamParams,
     mc: McParams,
 ) -> Result<HardMc, ThermalError> {
     if !(phi_i > 0.0 && phi_i < 1.0) {
         return Err(ThermalError::BadPhi(phi_i));
     }
-    let system = if phi_i <= params.phi_init {
+    let system = if phi_i <= params.compression.phi_init {
         random_dilute(shape, n, phi_i, seed)?
     } else {
         soft_start(
             shape,
             n,
-            (SOFT_FRACTION * phi_i).max(params.phi_init),
+            (SOFT_FRACTION * phi_i).max(params.compression.phi_init),
             seed,
             params,
         )?
@@ -173,20 +175,20 @@ fn soft_start(
     n: usize,
     phi: f64,
     seed: u64,
-    params: &Protocol1Params,
+    params: &JamParams,
 ) -> Result<System, ThermalError> {
-    let mut system = random_dilute(shape, n, params.phi_init, seed)?;
+    let mut system = random_dilute(shape, n, params.compression.phi_init, seed)?;
     let target = phi * (1.0 + 1e-3);
     let mut at = system.phi();
     loop {
-        let r = relax(&mut system, params, None)?;
+        let r = relax(&mut system, &params.minimisers, &params.criterion, None)?;
         if r.jammed {
             return Err(ThermalError::Jammed { phi: system.phi() });
         }
         if at >= target {
             break;
         }
-        at = (at + params.fast_delta_phi).min(target);
+        at = (at + params.compression.fast_delta_phi).min(target);
         set_phi(&mut system, at);
     }
     let contacts = system.contacts().map_err(ProtocolError::from)?;
@@ -206,7 +208,7 @@ pub fn thermalise(
     shape: &Shape,
     n: usize,
     seed: u64,
-    params: &Protocol1Params,
+    params: &JamParams,
     thermal: &ThermalParams,
     cache: Option<&Cache>,
     mut each: impl FnMut(&HardMc),

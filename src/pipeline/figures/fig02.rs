@@ -8,7 +8,7 @@ use super::gallery::{self, PanelRow};
 use crate::pipeline::catalogue::Entry;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
-use crate::protocol::compress::Protocol1Params;
+use crate::protocol::params::JamParams;
 use crate::render::ColorKey;
 use anyhow::Result;
 use std::path::PathBuf;
@@ -40,7 +40,7 @@ pub fn panels() -> [(&'static str, Entry, &'static str); 9] {
 
 fn compute(ctx: &Context) -> Result<Computed> {
     let entries: Vec<Entry> = panels().iter().map(|p| p.1).collect();
-    let reqs = survey::requests_with(ctx, &entries, 1, Protocol1Params::for_shape)?;
+    let reqs = survey::requests_with(ctx, &entries, 1, JamParams::for_shape)?;
     survey::measure_table(ctx, "fig2", &reqs, |packings| {
         let mut kept = Vec::new();
         for ((panel, e, name), p) in panels().iter().zip(packings) {

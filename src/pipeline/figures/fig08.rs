@@ -21,8 +21,8 @@ use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot::{self, err, Figure, Glyph, Marker};
-use crate::protocol::compress::Protocol1Params;
 use crate::protocol::mc::McParams;
+use crate::protocol::params::JamParams;
 use crate::protocol::run::PackRequest;
 use crate::protocol::thermal::ThermalParams;
 use crate::render::ColorKey;
@@ -107,7 +107,7 @@ pub fn protocol2_requests(scale: Scale) -> Result<Vec<Vec<PackRequest>>> {
                 shape: shape.spec(),
                 n: n(scale),
                 seed: survey::SEED,
-                params: Protocol1Params::for_shape(&shape),
+                params: JamParams::for_shape(&shape),
                 thermal: Some(ThermalParams {
                     phi_i: phi_i(&e),
                     sweeps: s,
@@ -133,7 +133,7 @@ fn protocol1_requests(scale: Scale) -> Result<Vec<PackRequest>> {
                 shape: shape.spec(),
                 n: n(scale),
                 seed: survey::SEED + k,
-                params: Protocol1Params::for_shape(&shape),
+                params: JamParams::for_shape(&shape),
                 thermal: None,
             });
         }

@@ -13,7 +13,7 @@ use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot::{self, err, Figure};
-use crate::protocol::compress::Protocol1Params;
+use crate::protocol::params::JamParams;
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -50,12 +50,8 @@ pub fn shapes(scale: Scale) -> Vec<Entry> {
 }
 
 /// Protocol 1 for `shape` stopped at the paper's packing (no onset refinement).
-pub fn params(shape: &Shape) -> Protocol1Params {
-    let p = Protocol1Params::for_shape(shape);
-    Protocol1Params {
-        onset_u_tol: p.u_tol,
-        ..p
-    }
+pub fn params(shape: &Shape) -> JamParams {
+    JamParams::for_shape(shape).at_u_tol()
 }
 
 /// One non-trivial mode of one packing, with the packing's counts repeated on each row.
