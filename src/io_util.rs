@@ -1,28 +1,35 @@
-//! Small file utilities shared by every writer: atomic writes (temporary file, then rename).
+//! Small file utilities shared by every writer: the atomic write (temporary file, then rename)
+//! and CSV tables.
 
 use anyhow::{Context, Result};
 use serde::Serialize;
+use std::io::Write;
 use std::path::Path;
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename, so that a
-/// reader never sees a half-written file and an interrupted run leaves the old one intact.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-    }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    // unique per process and per call, so that concurrent writers never share a temporary file
-    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let k = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = path.with_file_name(format!(".{name}.tmp{}.{k}", std::process::id()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+/// Writes `bytes` to `path` atomically, the project's one way of writing a file: a uniquely
+/// named temporary file beside it (`tempfile`, so that concurrent writers, threads or
+/// processes, never share one), synced, then renamed over `path`. A reader never sees a
+/// half-written file, and an interrupted write leaves the old file intact (the temporary one is
+/// removed when the write fails).
+pub fn replace_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    std::fs::create_dir_all(dir)?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".superjam-")
+        .suffix(".tmp")
+        .tempfile_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
+}
+
+/// [`replace_file`] with an error that names the file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    replace_file(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Serialises `rows` as CSV (header from the field names) and writes it atomically.

@@ -38,7 +38,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt;
-use std::io::{self, Write as _};
+use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -502,33 +502,13 @@ fn unique_suffix() -> String {
     format!("{}-{n}-{nanos}", std::process::id())
 }
 
-/// Writes `bytes` to a uniquely named temporary file beside `path`, syncs it, and renames it over
-/// `path`. (Unlike `io_util::write_atomic`, whose temporary name depends only on the process id,
-/// two threads writing one path cannot share a temporary file.)
+/// Writes an entry atomically (`io_util::replace_file`: a unique temporary file, synced, then
+/// renamed over `path`).
 fn write_unique_then_rename(path: &Path, bytes: &[u8]) -> Result<(), CacheError> {
-    let dir = path.parent().expect("entry paths have a shard folder");
-    let io_err = |p: &Path| {
-        let p = p.to_path_buf();
-        move |source| CacheError::Io { path: p, source }
-    };
-    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-    let name = path.file_name().unwrap().to_string_lossy();
-    let tmp = dir.join(format!(".{name}.{}.tmp", unique_suffix()));
-    let result = write_synced(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
-    if let Err(source) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(CacheError::Io {
-            path: path.to_path_buf(),
-            source,
-        });
-    }
-    Ok(())
-}
-
-fn write_synced(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let mut f = std::fs::File::create(path)?;
-    f.write_all(bytes)?;
-    f.sync_all()
+    crate::io_util::replace_file(path, bytes).map_err(|source| CacheError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 #[cfg(test)]

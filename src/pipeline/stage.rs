@@ -43,6 +43,18 @@ impl Context {
     pub fn table(&self, stem: &str) -> PathBuf {
         self.data_dir.join(format!("{stem}.csv"))
     }
+
+    /// The rows of the table `<stem>.csv` (an error naming the file if it is missing or a row
+    /// is malformed).
+    pub fn read<T: serde::de::DeserializeOwned>(&self, stem: &str) -> Result<Vec<T>> {
+        crate::io_util::read_csv(&self.table(stem))
+    }
+
+    /// Draws `fig` to `<figures>/<stem>.png` and `.svg` (a stage's plot step); returns both paths.
+    pub fn draw(&self, stem: &str, fig: &impl crate::plot::Figure) -> Result<Vec<PathBuf>> {
+        let (png, svg) = crate::plot::save(fig, &self.figures_dir, stem)?;
+        Ok(vec![png, svg])
+    }
 }
 
 /// What a compute step did.

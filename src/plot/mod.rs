@@ -1,6 +1,6 @@
 //! The shared plotting style: a bundled font (DejaVu Sans, `fonts/LICENSE-DejaVu.txt`) so that
 //! no system font or library is needed, a palette and marker set, and [`save`], which draws one
-//! [`Figure`] to both PNG and SVG, each written to a temporary file and renamed into place.
+//! [`Figure`] to both PNG and SVG, each drawn in memory and written atomically.
 
 pub mod marker;
 
@@ -49,30 +49,40 @@ pub fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e}")
 }
 
-/// Draws `fig` to `<dir>/<stem>.png` and `<dir>/<stem>.svg`, atomically. Returns both paths.
+/// Draws `fig` to `<dir>/<stem>.png` and `<dir>/<stem>.svg`, each drawn in memory and written
+/// atomically (`io_util::write_atomic`). Returns both paths.
 pub fn save(fig: &impl Figure, dir: &Path, stem: &str) -> Result<(PathBuf, PathBuf)> {
     ensure_font();
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let size = fig.size();
+    let (w, h) = fig.size();
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        fig.draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    let mut svg_text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg_text, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        fig.draw(&root)?;
+        root.present().map_err(err)?;
+    }
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
-    let tmp_png = dir.join(format!(".{stem}.tmp.png"));
-    let tmp_svg = dir.join(format!(".{stem}.tmp.svg"));
-    {
-        let root = BitMapBackend::new(&tmp_png, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        fig.draw(&root)?;
-        root.present().map_err(err)?;
-    }
-    {
-        let root = SVGBackend::new(&tmp_svg, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        fig.draw(&root)?;
-        root.present().map_err(err)?;
-    }
-    std::fs::rename(&tmp_png, &png).with_context(|| format!("writing {}", png.display()))?;
-    std::fs::rename(&tmp_svg, &svg).with_context(|| format!("writing {}", svg.display()))?;
+    crate::io_util::write_atomic(&png, &encode_png(&rgb, w, h)?)?;
+    crate::io_util::write_atomic(&svg, svg_text.as_bytes())?;
     Ok((png, svg))
+}
+
+/// RGB8 pixels as PNG bytes.
+pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(rgb, width, height, image::ColorType::Rgb8)
+        .context("encoding PNG")?;
+    Ok(out)
 }
 
 /// Colour k of a colour-blind-safe palette (Okabe–Ito).

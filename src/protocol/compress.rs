@@ -1,13 +1,13 @@
 //! Protocol 1 (section 2.2): athermal quasistatic compression to jamming onset, run as four
 //! phases. `docs/protocol.md` gives the algorithm and why each policy ([`super::policy`]) exists.
 //!
-//! 1. [`Phase::Fast`]: steps of `fast_delta_phi` until the first jammed state, judged early by
+//! 1. **Fast**: steps of `fast_delta_phi` until the first jammed state, judged early by
 //!    the overshoot test; its state is dropped for the last unjammed packing.
-//! 2. [`Phase::Walk`]: the paper's steps of Δφ from there until a jammed packing.
-//! 3. [`Phase::Search`]: onset bracketed between the last unjammed and the lowest jammed
+//! 2. **Walk**: the paper's steps of Δφ from there until a jammed packing.
+//! 3. **Search**: onset bracketed between the last unjammed and the lowest jammed
 //!    packing; the bracket is narrowed ([`super::search`]) until a jammed packing lands in the
 //!    window U_tol < U/N < 2 U_tol: the paper's packing.
-//! 4. [`Phase::Descent`]: for spheres (or every shape if asked), on from the paper's packing
+//! 4. **Descent**: for spheres (or every shape if asked), on from the paper's packing
 //!    towards `onset_u_tol`, or to the first certified isostatic network.
 //!
 //! After each change of φ the energy is minimised to a verdict ([`relax`]); the phase takes the

@@ -4,7 +4,7 @@
 //! A stalled minimiser looks jammed (physics.md), so force balance is tested on the actual
 //! gradient, and a minimiser that stalls or fails its line search hands over to the second one
 //! (`Minimisers::confirm`). The gradient tolerance given to the minimiser is derived from the
-//! current mean contact force ([`round_stop`]) and re-derived each round, up to
+//! current mean contact force (`round_stop`) and re-derived each round, up to
 //! [`MINIMISATION_ROUNDS`] rounds. Optionally the minimiser stops at the first point it
 //! accepts where the jammed criterion holds (`Criterion::stop_at_balance`), or the fast phase's
 //! looser overshoot test.

@@ -56,7 +56,7 @@ pub fn pack(req: &PackRequest, progress: impl FnMut(&Progress)) -> Result<Packin
     pack_in(req, None, progress)
 }
 
-/// Runs the request: its start ([`start`]), then the compression to jamming; returns the
+/// Runs the request: its start (`start`), then the compression to jamming; returns the
 /// packing with its summary. Protocol 2's chain checkpoints go to `cache` when one is given.
 pub fn pack_in(
     req: &PackRequest,

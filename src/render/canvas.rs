@@ -126,12 +126,7 @@ impl Canvas {
 
     /// The picture as PNG bytes.
     pub fn png(&self) -> Result<Vec<u8>> {
-        use image::ImageEncoder;
-        let mut out = Vec::new();
-        image::codecs::png::PngEncoder::new(&mut out)
-            .write_image(&self.rgb, self.width, self.height, image::ColorType::Rgb8)
-            .context("encoding PNG")?;
-        Ok(out)
+        crate::plot::encode_png(&self.rgb, self.width, self.height)
     }
 
     /// Writes the picture as a PNG file, atomically.

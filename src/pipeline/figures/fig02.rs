@@ -55,7 +55,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let rows: Vec<PanelRow> = crate::io_util::read_csv(&ctx.table("fig2"))?;
+    let rows: Vec<PanelRow> = ctx.read("fig2")?;
     let title = match rows.first() {
         Some(r) => format!(
             "Fig. 2: Protocol 1 packings (scale {}, N = {}, seed {}), coloured by the orientation \

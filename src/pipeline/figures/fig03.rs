@@ -115,9 +115,8 @@ fn compute(ctx: &Context) -> Result<Computed> {
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
     let rows = survey::read_table(ctx, "fig3")?;
-    let lit: Vec<LitRow> = crate::io_util::read_csv(&ctx.table("fig3_literature"))?;
-    let (png, svg) = plot::save(&Fig3 { rows, lit }, &ctx.figures_dir, "fig3")?;
-    Ok(vec![png, svg])
+    let lit: Vec<LitRow> = ctx.read("fig3_literature")?;
+    ctx.draw("fig3", &Fig3 { rows, lit })
 }
 
 struct Fig3 {

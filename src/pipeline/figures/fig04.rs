@@ -68,7 +68,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
     let mut figs = plot_scatter(ctx)?;
-    let rows: Vec<PanelRow> = crate::io_util::read_csv(&ctx.table("fig4_panels"))?;
+    let rows: Vec<PanelRow> = ctx.read("fig4_panels")?;
     let title = match rows.first() {
         Some(r) => format!(
             "Fig. 4(b, c): Protocol 1 packings (scale {}, N = {}), local order",

@@ -30,8 +30,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
     let rows = survey::read_table(ctx, "fig5")?;
-    let (png, svg) = plot::save(&Fig5 { rows }, &ctx.figures_dir, "fig5")?;
-    Ok(vec![png, svg])
+    ctx.draw("fig5", &Fig5 { rows })
 }
 
 struct Fig5 {

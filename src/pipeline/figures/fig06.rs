@@ -28,8 +28,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
     let rows = survey::read_table(ctx, "fig6")?;
-    let (png, svg) = plot::save(&Fig6 { rows }, &ctx.figures_dir, "fig6")?;
-    Ok(vec![png, svg])
+    ctx.draw("fig6", &Fig6 { rows })
 }
 
 struct Fig6 {

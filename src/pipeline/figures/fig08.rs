@@ -14,7 +14,6 @@
 use super::gallery::{self, PanelRow};
 use crate::geometry::order::global_order;
 use crate::io::Packing;
-use crate::io_util::read_csv;
 use crate::pipeline::batch;
 use crate::pipeline::catalogue::Entry;
 use crate::pipeline::scale::Scale;
@@ -88,7 +87,7 @@ pub fn sweeps(scale: Scale) -> Vec<u64> {
     match scale {
         Scale::Smoke => vec![100, 400],
         Scale::Quick => vec![1_000, 10_000, 40_000],
-        Scale::Paper => vec![1_000, 10_000, 30_000, 100_000],
+        Scale::Paper => vec![1_000, 10_000, 30_000, 100_000, 300_000, 1_000_000],
     }
 }
 
@@ -317,7 +316,7 @@ fn panel_requests(scale: Scale) -> Result<Vec<(&'static str, PackRequest)>> {
 
 /// The rows of `fig8.csv`.
 pub fn read_table(ctx: &Context) -> Result<Vec<Row>> {
-    read_csv(&ctx.table("fig8"))
+    ctx.read("fig8")
 }
 
 /// Symbol of each shape (Protocol 2 filled; Protocol 1's mean open with a cross) and colour.
@@ -429,8 +428,8 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
     if rows.is_empty() {
         return Err(anyhow!("data/fig8.csv has no rows"));
     }
-    let (png, svg) = plot::save(&Fig8 { rows }, &ctx.figures_dir, "fig8")?;
-    let panels: Vec<PanelRow> = read_csv(&ctx.table("fig8_panels"))?;
+    let mut out = ctx.draw("fig8", &Fig8 { rows })?;
+    let panels: Vec<PanelRow> = ctx.read("fig8_panels")?;
     let title = match panels.first() {
         Some(r) => format!(
             "Fig. 8(b): Protocol 1 (left) and Protocol 2 (right) packings, scale {}, N = {}",
@@ -448,7 +447,8 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
             r.seed, r.s2, r.c4, r.phi
         ),
     })?;
-    Ok(vec![png, svg, pictures])
+    out.push(pictures);
+    Ok(out)
 }
 
 struct Fig8 {

@@ -7,7 +7,6 @@
 
 use crate::analysis::report::{analyze, AnalyzeOptions};
 use crate::geometry::Shape;
-use crate::io_util::read_csv;
 use crate::pipeline::catalogue::Entry;
 use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{Computed, Context, Stage};
@@ -144,9 +143,8 @@ impl ModeRow {
 pub const LAMBDA_FLOOR: f64 = 1e-10;
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let rows: Vec<ModeRow> = read_csv(&ctx.table("fig9"))?;
-    let (png, svg) = plot::save(&Fig9 { rows }, &ctx.figures_dir, "fig9")?;
-    Ok(vec![png, svg])
+    let rows: Vec<ModeRow> = ctx.read("fig9")?;
+    ctx.draw("fig9", &Fig9 { rows })
 }
 
 struct Fig9 {

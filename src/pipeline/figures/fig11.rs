@@ -10,7 +10,7 @@
 use super::fig08::{self, Row as PackingRow};
 use super::fig09::LAMBDA_FLOOR;
 use crate::analysis::report::{analyze, AnalyzeOptions};
-use crate::io_util::{read_csv, write_csv};
+use crate::io_util::write_csv;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot::{self, err, Figure};
@@ -139,21 +139,19 @@ fn compute(ctx: &Context) -> Result<Computed> {
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
     let packings = fig08::read_table(ctx)?;
-    let counts: Vec<CountRow> = read_csv(&ctx.table("fig11"))?;
-    let spectra: Vec<SpectrumRow> = read_csv(&ctx.table("fig11_spectra"))?;
+    let counts: Vec<CountRow> = ctx.read("fig11")?;
+    let spectra: Vec<SpectrumRow> = ctx.read("fig11_spectra")?;
     if packings.is_empty() || counts.is_empty() {
         return Err(anyhow!("data/fig8.csv or data/fig11.csv has no rows"));
     }
-    let (png, svg) = plot::save(
+    ctx.draw(
+        "fig11",
         &Fig11 {
             packings,
             counts,
             spectra,
         },
-        &ctx.figures_dir,
-        "fig11",
-    )?;
-    Ok(vec![png, svg])
+    )
 }
 
 struct Fig11 {

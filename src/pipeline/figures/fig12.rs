@@ -129,10 +129,9 @@ fn compute(ctx: &Context) -> Result<Computed> {
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let shapes: Vec<ShapeRow> = crate::io_util::read_csv(&ctx.table("fig12"))?;
-    let curves: Vec<CurveRow> = crate::io_util::read_csv(&ctx.table("fig12_curves"))?;
-    let (png, svg) = plot::save(&Fig12 { shapes, curves }, &ctx.figures_dir, "fig12")?;
-    Ok(vec![png, svg])
+    let shapes: Vec<ShapeRow> = ctx.read("fig12")?;
+    let curves: Vec<CurveRow> = ctx.read("fig12_curves")?;
+    ctx.draw("fig12", &Fig12 { shapes, curves })
 }
 
 struct Fig12 {

@@ -5,7 +5,6 @@
 
 use crate::analysis::curvature::contact_curvatures;
 use crate::analysis::state::State;
-use crate::io_util::read_csv;
 use crate::pipeline::catalogue::Entry;
 use crate::pipeline::scale::Scale;
 use crate::pipeline::stage::{Computed, Context, Stage};
@@ -154,9 +153,8 @@ pub fn label(r: &BinRow) -> String {
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let rows: Vec<BinRow> = read_csv(&ctx.table("fig14"))?;
-    let (png, svg) = plot::save(&Fig14 { rows }, &ctx.figures_dir, "fig14")?;
-    Ok(vec![png, svg])
+    let rows: Vec<BinRow> = ctx.read("fig14")?;
+    ctx.draw("fig14", &Fig14 { rows })
 }
 
 struct Fig14 {

@@ -5,7 +5,6 @@
 
 use crate::geometry::order::global_order;
 use crate::io::Packing;
-use crate::io_util::read_csv;
 use crate::pipeline::catalogue::Entry;
 use crate::pipeline::stage::Context;
 use crate::render::{render, Boundary, Canvas, ColorKey, Options, View};
@@ -99,7 +98,7 @@ pub fn keep(ctx: &Context, panels: Vec<(PanelRow, &Packing)>) -> Result<Vec<Pane
 
 /// The panels of `data/<table>.csv` with their packings.
 pub fn read(ctx: &Context, table: &str) -> Result<Vec<(PanelRow, Packing)>> {
-    let rows: Vec<PanelRow> = read_csv(&ctx.table(table))?;
+    let rows: Vec<PanelRow> = ctx.read(table)?;
     if rows.is_empty() {
         return Err(anyhow!("{} has no rows", ctx.table(table).display()));
     }

@@ -38,16 +38,14 @@ pub fn plot_table(
     panels: Vec<Panel>,
 ) -> Result<Vec<PathBuf>> {
     let rows = survey::read_table(ctx, name)?;
-    let (png, svg) = plot::save(
+    ctx.draw(
+        name,
         &Scatter {
             title,
             rows,
             panels,
         },
-        &ctx.figures_dir,
-        name,
-    )?;
-    Ok(vec![png, svg])
+    )
 }
 
 /// Axis range covering `values` from 0 (order parameters are non-negative up to rounding), with
