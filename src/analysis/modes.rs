@@ -164,6 +164,10 @@ pub fn spectrum(m: &Mat<f64>, dof: usize) -> Result<Spectrum, AnalysisError> {
 /// than δ² as well (measured on a sphere packing at N = 400: total-energy slopes 2.4–3.0 over
 /// [0.1, 1], network-energy slopes 1.4–1.8).
 ///
+/// Both criteria are maxima over the grid, so a mode is quartic as soon as they hold on the
+/// points computed so far: a mode without total-energy curve stops there (its curve ends at the
+/// point that decided it), and the count is the one the whole grid gives.
+///
 /// The grid is in units of the rms displacement per particle, δ/√N′, so that one setting suits
 /// every N: the defaults span 1e-8 to 0.05 per particle (δ = 2e-7 to 1 at N′ = 400).
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -369,13 +373,19 @@ fn probe(
     let mut net_plus = vec![];
     let mut net_minus = vec![];
     let mut opened_max = vec![];
-    let un0 = network_energy(state, &dir, 0.0)?.0;
-    for &d in grid {
-        for (s, out, net) in [
-            (1.0, &mut plus, &mut net_plus),
-            (-1.0, &mut minus, &mut net_minus),
+    let un0 = network_energy(state, &dir, 0.0, &mut jammed_starts(state))?.0;
+    // each side of the curve continues from its previous point
+    let mut starts = [jammed_starts(state), jammed_starts(state)];
+    let lambda = spec.values[mode];
+    let n_c = state.sub_contacts.len() as f64;
+    let mut verdict = Verdict::default();
+    for (m, &d) in grid.iter().enumerate() {
+        let [start_plus, start_minus] = &mut starts;
+        for (s, out, net, start) in [
+            (1.0, &mut plus, &mut net_plus, start_plus),
+            (-1.0, &mut minus, &mut net_minus, start_minus),
         ] {
-            let (un, open) = network_energy(state, &dir, s * d)?;
+            let (un, open) = network_energy(state, &dir, s * d, start)?;
             net.push(un - un0);
             let mut n_total = 0;
             if total {
@@ -394,22 +404,83 @@ fn probe(
                 *m = (*m).max(open);
             }
         }
+        let net_even = even_part(&net_plus, &net_minus);
+        verdict = classify(
+            &grid[..=m],
+            &net_even,
+            &opened_max,
+            (lambda, un0, n_c),
+            settings,
+        );
+        // the verdict's slope and excess are maxima over the points so far, so once both pass
+        // their thresholds the mode is quartic whatever the rest of the grid holds: a mode
+        // without total-energy curve stops there
+        if verdict.quartic && !total {
+            break;
+        }
     }
-    let net_even: Vec<f64> = net_plus
-        .iter()
-        .zip(&net_minus)
-        .map(|(a, b)| 0.5 * (a + b))
-        .collect();
-    let even: Vec<f64> = plus
-        .iter()
-        .zip(&minus)
-        .map(|(a, b)| 0.5 * (a + b))
-        .collect();
-    // the classified part: points where the network is still mostly closed
-    let n_c = state.sub_contacts.len() as f64;
+    let grid = &grid[..opened_max.len()];
+    let net_even = even_part(&net_plus, &net_minus);
+    let even = even_part(&plus, &minus);
+    let (slope_total, _) = max_window_slope(grid, &even, settings.resolution * u0);
+    Ok(DeltaUCurve {
+        mode,
+        lambda: spec.values[mode],
+        translational: spec.translational[mode],
+        deltas: grid.to_vec(),
+        delta_u: even,
+        delta_u_plus: plus,
+        delta_u_minus: minus,
+        contacts_plus,
+        opened_plus,
+        delta_u_network: net_even,
+        slope: verdict.slope,
+        slope_at: verdict.slope_at,
+        excess: verdict.excess,
+        slope_total,
+        quartic: verdict.quartic,
+    })
+}
+
+/// [U(+δ) + U(−δ)]/2 − U₀ from the two one-sided changes.
+fn even_part(plus: &[f64], minus: &[f64]) -> Vec<f64> {
+    plus.iter().zip(minus).map(|(a, b)| 0.5 * (a + b)).collect()
+}
+
+/// The classification of one mode's network-energy curve (the rule of
+/// [`PerturbationSettings`]).
+#[derive(Clone, Copy, Debug)]
+struct Verdict {
+    slope: f64,
+    slope_at: f64,
+    excess: f64,
+    quartic: bool,
+}
+
+impl Default for Verdict {
+    fn default() -> Self {
+        Verdict {
+            slope: f64::NAN,
+            slope_at: f64::NAN,
+            excess: f64::NAN,
+            quartic: false,
+        }
+    }
+}
+
+/// Classifies the even network-energy change `net_even` over `grid` (points where more than
+/// `max_open_fraction` of the n_c contacts opened are left out): the largest windowed slope,
+/// the largest excess over ½λδ², and whether both pass their thresholds.
+fn classify(
+    grid: &[f64],
+    net_even: &[f64],
+    opened_max: &[usize],
+    (lambda, un0, n_c): (f64, f64, f64),
+    settings: &PerturbationSettings,
+) -> Verdict {
     let intact: Vec<f64> = net_even
         .iter()
-        .zip(&opened_max)
+        .zip(opened_max)
         .map(|(&u, &o)| {
             if o as f64 <= settings.max_open_fraction * n_c {
                 u
@@ -419,8 +490,6 @@ fn probe(
         })
         .collect();
     let (slope, slope_at) = max_window_slope(grid, &intact, settings.resolution * un0);
-    let (slope_total, _) = max_window_slope(grid, &even, settings.resolution * u0);
-    let lambda = spec.values[mode];
     let excess = grid
         .iter()
         .zip(&intact)
@@ -433,23 +502,12 @@ fn probe(
             }
         })
         .fold(f64::NAN, f64::max);
-    Ok(DeltaUCurve {
-        mode,
-        lambda: spec.values[mode],
-        translational: spec.translational[mode],
-        deltas: grid.to_vec(),
-        delta_u: even,
-        delta_u_plus: plus,
-        delta_u_minus: minus,
-        contacts_plus,
-        opened_plus,
-        delta_u_network: net_even,
+    Verdict {
         slope,
         slope_at,
         excess,
-        slope_total,
         quartic: slope > settings.slope_threshold && excess > settings.excess_threshold,
-    })
+    }
 }
 
 /// The largest least-squares slope of ln ΔU against ln δ over one-decade windows [δ, 10δ] of
@@ -553,15 +611,29 @@ pub fn quartic_by_rank(j: &Mat<f64>, state: &State) -> Result<RankCount, Analysi
     })
 }
 
+/// Warm starts of the jammed state's contacts, one per contact of `state.sub_contacts`.
+pub fn jammed_starts(state: &State) -> Vec<crate::contact::WarmStart> {
+    state
+        .sub_contacts
+        .iter()
+        .map(|c| super::dynamical::warm_start_of(&state.sub, c))
+        .collect()
+}
+
 /// U summed over the jammed state's contacts only, with every particle moved by `delta` times
 /// the system-coordinate direction `dir` (as [`crate::energy::System::retract`] would), and the
 /// number of those contacts that opened. New contacts with particles that were apart are left
 /// out: they are not constraints of the jammed network, and their energy (gaps closing at
 /// δ ≳ gap) would make even quadratic modes rise faster than δ².
+///
+/// Each contact is solved from `warm` (one start per contact of `state.sub_contacts`, from
+/// [`jammed_starts`] or an earlier call along the same direction) and its start is replaced by
+/// the solution: along a mode's growing δ the previous point is the closer start.
 pub fn network_energy(
     state: &State,
     dir: &[f64],
     delta: f64,
+    warm: &mut [crate::contact::WarmStart],
 ) -> Result<(f64, usize), AnalysisError> {
     use crate::contact::contact;
     use crate::geometry::Pose;
@@ -586,19 +658,13 @@ pub fn network_energy(
     let parts: Vec<(f64, usize)> = state
         .sub_contacts
         .par_iter()
-        .map(|c| {
+        .zip(warm.par_iter_mut())
+        .map(|(c, w)| {
             let (i, j) = (c.pair.i as usize, c.pair.j as usize);
             let cj = poses[j].center + c.pair.offset(l);
             let pj = poses[j].with_center(cj);
-            let warm = super::dynamical::warm_start_of(sys, c);
-            let s = contact(
-                &sys.shape,
-                &poses[i],
-                &sys.shape,
-                &pj,
-                &settings,
-                Some(&warm),
-            )?;
+            let s = contact(&sys.shape, &poses[i], &sys.shape, &pj, &settings, Some(w))?;
+            *w = s.warm_start(&cj);
             Ok(if s.eta < 1.0 {
                 let z = 1.0 - s.eta * s.eta;
                 (0.5 * z * z, 0)
@@ -623,4 +689,60 @@ pub(crate) const DECOMPOSITION_THREADS: usize = 2;
 /// that no other caller's setting leaks in).
 pub(crate) fn fixed_parallelism() {
     faer::set_global_parallelism(faer::Par::rayon(DECOMPOSITION_THREADS));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a model quartic curve ΔU = ½λδ² (1 + (δ/δ*)²) the verdict, once it holds on a prefix
+    /// of the grid, holds on every longer prefix, with slope and excess that only grow; a
+    /// harmonic curve is never quartic.
+    #[test]
+    fn the_verdict_on_a_prefix_is_the_verdict_on_the_grid() {
+        let settings = PerturbationSettings::default();
+        let grid = settings.grid(400);
+        let (lambda, un0, n_c) = (1e-3, 1e-8, 1000.0);
+        let closed = vec![0; grid.len()];
+        let curve = |star: f64| -> Vec<f64> {
+            grid.iter()
+                .map(|d| 0.5 * lambda * d * d * (1.0 + (d / star).powi(2)))
+                .collect()
+        };
+        let quartic = curve(0.05);
+        let first = (1..=grid.len())
+            .find(|&m| {
+                classify(
+                    &grid[..m],
+                    &quartic[..m],
+                    &closed[..m],
+                    (lambda, un0, n_c),
+                    &settings,
+                )
+                .quartic
+            })
+            .expect("the model curve is quartic on the grid");
+        assert!(first < grid.len(), "decided before the end of the grid");
+        let mut last = classify(
+            &grid[..first],
+            &quartic[..first],
+            &closed[..first],
+            (lambda, un0, n_c),
+            &settings,
+        );
+        for m in first..=grid.len() {
+            let v = classify(
+                &grid[..m],
+                &quartic[..m],
+                &closed[..m],
+                (lambda, un0, n_c),
+                &settings,
+            );
+            assert!(v.quartic && v.slope >= last.slope && v.excess >= last.excess);
+            last = v;
+        }
+        let harmonic = curve(f64::INFINITY);
+        let v = classify(&grid, &harmonic, &closed, (lambda, un0, n_c), &settings);
+        assert!(!v.quartic && (v.slope - 2.0).abs() < 1e-9, "{v:?}");
+    }
 }
