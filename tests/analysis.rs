@@ -2,6 +2,9 @@
 //! forms, the contact Jacobian against finite differences, both quartic-mode counts on small
 //! packings (fixtures made by `superjam pack`, N = 32), the onset flag and the memory guard.
 
+mod support;
+use support::analysis_fixture;
+
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use superjam::analysis::dynamical::{
     contact_jacobian, contact_jacobian_fd, dynamical_matrix, dynamical_matrix_global, pair_block,
@@ -11,15 +14,6 @@ use superjam::analysis::modes::spectrum;
 use superjam::analysis::{analyze, AnalysisError, AnalyzeOptions, State, TangentBasis};
 use superjam::energy::System;
 use superjam::geometry::{PeriodicBox, Shape};
-use superjam::io::Packing;
-
-fn fixture(name: &str) -> Packing {
-    let path = format!(
-        "{}/tests/fixtures/analysis/{name}.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    Packing::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
 
 fn modes() -> AnalyzeOptions {
     AnalyzeOptions {
@@ -53,7 +47,7 @@ fn diff_frob(a: &faer::Mat<f64>, b: &faer::Mat<f64>) -> f64 {
 /// the eigenpairs rebuild M (residual ≤ 100 ε n ‖M‖).
 #[test]
 fn sphere_packing_is_isostatic_without_quartic_modes() {
-    let p = fixture("sph_n32_s1");
+    let p = analysis_fixture("sph_n32_s1");
     let a = analyze(&p, &modes()).unwrap();
     let r = &a.report;
     assert_eq!(r.n_contacts, 3 * r.n_prime - 2);
@@ -113,7 +107,7 @@ fn sphere_packing_is_isostatic_without_quartic_modes() {
 #[test]
 fn quartic_counts_agree_on_nonspherical_packings() {
     for name in ["pro_n32_s2", "sd_n32_s2", "sb15_n32_s1"] {
-        let a = analyze(&fixture(name), &modes()).unwrap();
+        let a = analyze(&analysis_fixture(name), &modes()).unwrap();
         let r = &a.report;
         let expected = r.n_contacts_iso as i64 - r.n_contacts as i64;
         assert!(expected > 0, "{name}: hypostatic fixture expected");
@@ -153,7 +147,7 @@ fn quartic_counts_agree_on_nonspherical_packings() {
 #[test]
 fn pair_assembled_matrix_equals_whole_system_differences() {
     for name in ["pro_n32_s2", "sb15_n32_s1"] {
-        let state = State::new(&fixture(name)).unwrap();
+        let state = State::new(&analysis_fixture(name)).unwrap();
         let a = dynamical_matrix(&state, 1e-9).unwrap();
         let b = dynamical_matrix_global(&state, 1e-9).unwrap();
         let rel = diff_frob(&a.m, &b.m) / frob(&a.m);
@@ -167,7 +161,7 @@ fn pair_assembled_matrix_equals_whole_system_differences() {
 #[test]
 fn jacobian_matches_finite_differences() {
     for name in ["pro_n32_s2", "sd_n32_s2", "sb15_n32_s1"] {
-        let state = State::new(&fixture(name)).unwrap();
+        let state = State::new(&analysis_fixture(name)).unwrap();
         let j = contact_jacobian(&state);
         let f = contact_jacobian_fd(&state, 1e-6).unwrap();
         let rel = diff_frob(&j, &f) / frob(&j);
@@ -179,7 +173,7 @@ fn jacobian_matches_finite_differences() {
 /// the analytic J and the finite-difference M agree to that order.
 #[test]
 fn hessian_is_stiffness_plus_small_stress_term() {
-    let state = State::new(&fixture("sd_n32_s2")).unwrap();
+    let state = State::new(&analysis_fixture("sd_n32_s2")).unwrap();
     let m = dynamical_matrix(&state, 1e-9).unwrap().m;
     let j = contact_jacobian(&state);
     let mut ju = j.clone();
@@ -242,7 +236,7 @@ fn sphere_pair_block_matches_closed_form() {
 /// Eigenvalues do not depend on the finite-difference step over 1e-8 … 1e-10.
 #[test]
 fn eigenvalues_do_not_depend_on_the_step() {
-    let p = fixture("sb15_n32_s1");
+    let p = analysis_fixture("sb15_n32_s1");
     let opts = AnalyzeOptions {
         step_study: vec![1e-8, 1e-10],
         ..modes()
@@ -263,7 +257,7 @@ fn eigenvalues_do_not_depend_on_the_step() {
 /// a perpendicular axis it does.
 #[test]
 fn spheroid_spin_changes_no_energy() {
-    let p = fixture("pro_n32_s2");
+    let p = analysis_fixture("pro_n32_s2");
     let state = State::new(&p).unwrap();
     assert_eq!(state.basis.dof, 5);
     let mut base = state.sub.clone();
@@ -289,7 +283,7 @@ fn spheroid_spin_changes_no_energy() {
 /// A compressed packing is analysed but flagged as not at onset.
 #[test]
 fn compressed_packing_is_flagged() {
-    let mut p = fixture("sd_n32_s2");
+    let mut p = analysis_fixture("sd_n32_s2");
     let s = 0.995;
     p.box_length *= s;
     for q in &mut p.particles {
@@ -315,7 +309,7 @@ fn too_large_for_memory_is_a_clear_error() {
         memory_limit: Some(1 << 20),
         ..modes()
     };
-    match analyze(&fixture("sph_n32_s1"), &opts) {
+    match analyze(&analysis_fixture("sph_n32_s1"), &opts) {
         Err(e @ AnalysisError::TooLarge { .. }) => {
             let msg = e.to_string();
             assert!(msg.contains("MiB") && msg.contains("96 × 96"), "{msg}");
@@ -328,11 +322,11 @@ fn too_large_for_memory_is_a_clear_error() {
 /// Order and curvature on a packing: in range, two curvatures per contact, 1 on spheres.
 #[test]
 fn order_and_curvature_on_packings() {
-    let a = analyze(&fixture("sph_n32_s1"), &AnalyzeOptions::default()).unwrap();
+    let a = analyze(&analysis_fixture("sph_n32_s1"), &AnalyzeOptions::default()).unwrap();
     assert_eq!(a.report.curvature.count, 2 * a.report.n_contacts);
     assert!((a.report.curvature.min - 1.0).abs() < 1e-12);
     assert!((a.report.curvature.max - 1.0).abs() < 1e-12);
-    let a = analyze(&fixture("sb15_n32_s1"), &AnalyzeOptions::default()).unwrap();
+    let a = analyze(&analysis_fixture("sb15_n32_s1"), &AnalyzeOptions::default()).unwrap();
     let r = &a.report;
     for v in [
         r.order.s2,

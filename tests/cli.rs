@@ -1,30 +1,11 @@
 //! The `superjam` binary end to end: argument validation, output formats, exit statuses.
 
+mod support;
+use support::superjam;
+
 use serde_json::Value;
 use std::f64::consts::PI;
-use std::io::Write;
-use std::process::{Command, Output, Stdio};
-
-/// Runs the binary with `args`, feeding `stdin`; returns (output, stdout, stderr).
-fn superjam(args: &[&str], stdin: &str) -> (Output, String, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_superjam"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn superjam");
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(stdin.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8(out.stdout.clone()).unwrap();
-    let stderr = String::from_utf8(out.stderr.clone()).unwrap();
-    (out, stdout, stderr)
-}
+use std::process::Output;
 
 /// `superjam pack` of N = 16 spheres from `seed` with `--json` into `cache`, plus `extra` flags.
 fn pack_spheres(cache: &std::path::Path, seed: &str, extra: &[&str]) -> (Output, String, String) {

@@ -2,6 +2,9 @@
 //! force and torque are the exact negative gradient of U (finite differences), invariances of η,
 //! an independent Perram–Wertheim evaluation for p = 1, warm starts, errors and the certificate.
 
+mod support;
+use support::{random_unit, within};
+
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,11 +17,6 @@ use superjam::geometry::{Pose, Shape, ASPECT_MAX};
 
 /// The p values exercised: the paper's, plus both ends of the supported range.
 const PS: [f64; 9] = [0.6, 0.75, 0.85, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0];
-
-/// `e <= tol`, false for NaN (so a NaN error fails a check rather than passing it).
-fn within(e: f64, tol: f64) -> bool {
-    e <= tol
-}
 
 // ---------------------------------------------------------------------------------------------
 // Random configurations
@@ -35,21 +33,6 @@ fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
         a * (t * u2).cos(),
         b * (t * u3).sin(),
     ))
-}
-
-/// Uniform on the unit sphere (rejection from the cube).
-fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    loop {
-        let v: Vector3<f64> = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let n2 = v.norm_squared();
-        if n2 > 1e-4 && n2 <= 1.0 {
-            return v / n2.sqrt();
-        }
-    }
 }
 
 /// Semi-axes b·e^{u_k}/√aspect_max, b uniform in [0.5, 1.5], u_k uniform in [0, ln aspect_max]:

@@ -3,34 +3,13 @@
 //! packing says, to float32 where the HOOMD schema stores float32; bad input is an error that
 //! writes nothing.
 
+mod support;
+use support::{random_packing, shapes};
+
 use nalgebra::UnitQuaternion;
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use superjam::geometry::{random_orientation, Pose, Shape};
+use superjam::geometry::{Pose, Shape};
 use superjam::io::gsd::{surface_mesh, type_shape, SHAPE_QUADRANT_POINTS};
 use superjam::io::{gsd_bytes, write_gsd, Packing, PackingError, ProtocolRecord};
-
-fn random_packing(shape: Shape, n: usize, seed: u64, l: f64) -> Packing {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let poses: Vec<Pose> = (0..n)
-        .map(|_| {
-            // some centres outside [0, L)³, so that wrapping is exercised
-            let c = [(); 3].map(|_| rng.random::<f64>() * 1.4 * l - 0.2 * l);
-            Pose::new(c.into(), random_orientation(&mut rng))
-        })
-        .collect();
-    Packing::new(&shape, l, seed, ProtocolRecord::new("protocol1"), &poses)
-}
-
-fn shapes() -> Vec<Shape> {
-    vec![
-        Shape::sphere(0.5).unwrap(),
-        Shape::new(1.0, [0.3, 1.0, 1.0]).unwrap(),
-        Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(),
-        Shape::new(0.75, [1.0, 1.0, 3.0]).unwrap(),
-        Shape::new(4.0, [1.0, 1.0, 1.0]).unwrap(),
-    ]
-}
 
 /// One chunk of a GSD file as its index entry describes it.
 #[derive(Debug)]
@@ -197,7 +176,7 @@ fn every_chunk_holds_what_the_packing_says() {
     let dir = tempfile::tempdir().unwrap();
     for (i, shape) in shapes().into_iter().enumerate() {
         let l = 7.25 + 0.1 * i as f64;
-        let p = random_packing(shape, 40, 10 + i as u64, l);
+        let p = random_packing(shape, 40, 10 + i as u64, l, 0.2);
         let path = dir.path().join(format!("p{i}.gsd"));
         write_gsd(&p, &path).unwrap();
         let bytes = std::fs::read(&path).unwrap();
@@ -338,7 +317,7 @@ fn a_coordinate_rounding_to_half_the_box_becomes_its_periodic_image() {
 #[test]
 fn bad_input_is_an_error_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let good = random_packing(Shape::new(1.5, [1.0, 1.0, 1.0]).unwrap(), 5, 1, 6.0);
+    let good = random_packing(Shape::new(1.5, [1.0, 1.0, 1.0]).unwrap(), 5, 1, 6.0, 0.2);
     let path = dir.path().join("bad.gsd");
     let check = |p: &Packing, want: fn(&PackingError) -> bool| {
         let err = write_gsd(p, &path).unwrap_err();

@@ -1,6 +1,9 @@
 //! One superellipsoid: shape descriptors (V, S, 𝒜, β, d_f), bounding radius, curvature and
 //! validation, against independent values (tests/fixtures) and closed forms.
 
+mod support;
+use support::{random_unit, within};
+
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -13,11 +16,6 @@ use superjam::geometry::{
 
 /// The p values the solvers are exercised on (the paper's, plus both ends of the range).
 const PS: [f64; 9] = [0.6, 0.75, 0.85, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0];
-
-/// `e <= tol`, false for NaN (so a NaN error fails a check rather than passing it).
-fn within(e: f64, tol: f64) -> bool {
-    e <= tol
-}
 
 fn rel_err(got: f64, want: f64) -> f64 {
     (got - want).abs() / want.abs()
@@ -370,20 +368,6 @@ fn degrees_of_freedom() {
     assert_eq!(Shape::from_paper(1.0, 0.3, 1.0).unwrap().dof(), 5);
     assert_eq!(Shape::from_paper(1.0, 1.0, 3.0).unwrap().dof(), 5);
     assert_eq!(Shape::from_paper(2.0, 1.0, 1.0).unwrap().dof(), 6);
-}
-
-fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    loop {
-        let v: Vector3<f64> = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let n2 = v.norm_squared();
-        if n2 > 1e-6 && n2 <= 1.0 {
-            return v / n2.sqrt();
-        }
-    }
 }
 
 /// R bounds every surface point (support points of 20 000 random normals, plus the axis

@@ -1,34 +1,16 @@
 //! Files end to end: packing files round trip bit for bit and reject each kind of damage with the
 //! error that names it; the OVITO and LAMMPS exports parse back to the packing's exact values.
 
+mod support;
+use support::{random_packing, shapes};
+
 use proptest::prelude::*;
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::path::Path;
-use superjam::geometry::{random_orientation, Pose, Shape, ShapeError};
+use superjam::geometry::{Pose, Shape, ShapeError};
 use superjam::io::{
     lammps_data, ovito_xyz, write_lammps_data, write_ovito_xyz, ExportWarning, Packing,
-    PackingError, ProtocolRecord, Summary, FORMAT_VERSION, OVITO_COLUMNS,
+    PackingError, Summary, FORMAT_VERSION, OVITO_COLUMNS,
 };
-
-/// A random (overlapping, unjammed) packing: uniform centres in a box slightly larger than
-/// [0, L)³, so that some need wrapping, and uniform orientations.
-fn random_packing(shape: Shape, n: usize, seed: u64) -> Packing {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let l = 7.25;
-    let poses: Vec<Pose> = (0..n)
-        .map(|_| {
-            let c = [(); 3].map(|_| rng.random::<f64>() * 1.2 * l - 0.1 * l);
-            Pose::new(c.into(), random_orientation(&mut rng))
-        })
-        .collect();
-    let protocol = ProtocolRecord::new("protocol1")
-        .with("delta_phi", 1e-3)
-        .with("u_tol", 1e-10)
-        .with("force_balance_tol", 1e-4)
-        .with("minimizer", "lbfgs");
-    Packing::new(&shape, l, seed, protocol, &poses)
-}
 
 fn summary() -> Summary {
     Summary {
@@ -45,15 +27,6 @@ fn summary() -> Summary {
     }
 }
 
-fn shapes() -> Vec<Shape> {
-    vec![
-        Shape::sphere(0.5).unwrap(),
-        Shape::new(1.0, [0.3, 1.0, 1.0]).unwrap(),
-        Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(),
-        Shape::new(0.75, [1.0, 1.0, 3.0]).unwrap(),
-    ]
-}
-
 fn bits(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| v.to_bits()).collect()
 }
@@ -66,7 +39,7 @@ fn bits(x: &[f64]) -> Vec<u64> {
 fn write_read_round_trips_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     for (i, shape) in shapes().into_iter().enumerate() {
-        let mut p = random_packing(shape, 60, i as u64);
+        let mut p = random_packing(shape, 60, i as u64, 7.25, 0.1);
         if i % 2 == 0 {
             p = p.with_summary(summary());
         }
@@ -92,7 +65,7 @@ fn write_read_round_trips_bit_for_bit() {
 #[test]
 fn helpers_poses_shape_phi_wrapped() {
     let shape = Shape::sphere(1.0).unwrap();
-    let mut p = random_packing(shape, 10, 3);
+    let mut p = random_packing(shape, 10, 3, 7.25, 0.1);
     p.box_length = 10.0;
     let phi = p.phi().unwrap();
     assert!((phi - 10.0 * 4.0 / 3.0 * std::f64::consts::PI / 1000.0).abs() < 1e-15);
@@ -111,8 +84,8 @@ fn helpers_poses_shape_phi_wrapped() {
 
 /// The text of a valid packing with one edit applied to it.
 fn edited(edit: impl Fn(&str) -> String) -> String {
-    let p =
-        random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 4, 11).with_summary(summary());
+    let p = random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 4, 11, 7.25, 0.1)
+        .with_summary(summary());
     let text = p.to_json().unwrap();
     let out = edit(&text);
     assert_ne!(out, text, "the edit changed nothing");
@@ -257,7 +230,7 @@ fn damaged_files_give_the_error_that_names_the_damage() {
 fn invalid_packings_are_never_written() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("p.json");
-    let good = random_packing(Shape::sphere(0.5).unwrap(), 5, 1);
+    let good = random_packing(Shape::sphere(0.5).unwrap(), 5, 1, 7.25, 0.1);
 
     let mut p = good.clone();
     p.particles[3].center[1] = f64::NAN;
@@ -335,7 +308,7 @@ proptest! {
         scale in prop_oneof![Just(1.0), Just(1e-200), Just(1e200)],
     ) {
         let shape = Shape::new(p, axes).unwrap();
-        let mut pk = random_packing(shape, n, seed);
+        let mut pk = random_packing(shape, n, seed, 7.25, 0.1);
         for q in &mut pk.particles {
             q.center = q.center.map(|x| x * scale);
         }
@@ -361,7 +334,7 @@ fn expected(p: &Packing) -> Vec<Pose> {
 fn ovito_xyz_parses_back_exactly() {
     let dir = tempfile::tempdir().unwrap();
     for (i, shape) in shapes().into_iter().enumerate() {
-        let p = random_packing(shape, 40, 100 + i as u64);
+        let p = random_packing(shape, 40, 100 + i as u64, 7.25, 0.1);
         let path = dir.path().join(format!("x{i}.xyz"));
         write_ovito_xyz(&p, &path).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
@@ -402,7 +375,7 @@ fn ovito_helper_matches_the_exporter() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("contrib/ovito/superjam_import.py"),
     )
     .unwrap();
-    let p = random_packing(Shape::new(1.5, [1.0, 1.0, 1.0]).unwrap(), 2, 1);
+    let p = random_packing(Shape::new(1.5, [1.0, 1.0, 1.0]).unwrap(), 2, 1, 7.25, 0.1);
     let text = ovito_xyz(&p).unwrap();
     let header = text.lines().nth(1).unwrap();
     let properties = header
@@ -455,7 +428,7 @@ fn lammps_sections(text: &str) -> (Vec<&str>, Vec<&str>, Vec<&str>) {
 fn lammps_data_parses_back_exactly() {
     let dir = tempfile::tempdir().unwrap();
     let shape = Shape::new(1.0, [0.3, 1.0, 1.0]).unwrap();
-    let p = random_packing(shape, 40, 5);
+    let p = random_packing(shape, 40, 5, 7.25, 0.1);
     let path = dir.path().join("p.data");
     let warnings = write_lammps_data(&p, &path).unwrap();
     assert!(warnings.is_empty());
@@ -495,7 +468,7 @@ fn lammps_data_parses_back_exactly() {
 #[test]
 fn lammps_export_of_a_non_ellipsoid_is_flagged() {
     let dir = tempfile::tempdir().unwrap();
-    let p = random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 3, 9);
+    let p = random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 3, 9, 7.25, 0.1);
     let path = dir.path().join("p.data");
     let warnings = write_lammps_data(&p, &path).unwrap();
     assert_eq!(warnings, [ExportWarning::NotAnEllipsoid { p: 1.5 }]);
@@ -519,7 +492,7 @@ mod fuzz {
     use super::*;
 
     fn valid_text() -> String {
-        random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 4, 11)
+        random_packing(Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), 4, 11, 7.25, 0.1)
             .with_summary(summary())
             .to_json()
             .unwrap()

@@ -1,8 +1,10 @@
 //! Protocol 2 end to end: `superjam mc` and `superjam pack --protocol 2` on the binary (their
 //! outputs, records and errors), and the library's Protocol 2 packing at small N.
 
+mod support;
+use support::superjam;
+
 use serde_json::Value;
-use std::process::{Command, Output};
 use superjam::geometry::{order::global_order, Shape};
 use superjam::io::Cache;
 use superjam::pipeline::cached::pack_cached;
@@ -10,16 +12,6 @@ use superjam::protocol::mc::McParams;
 use superjam::protocol::params::JamParams;
 use superjam::protocol::run::PackRequest;
 use superjam::protocol::thermal::ThermalParams;
-
-fn superjam(args: &[&str]) -> (Output, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_superjam"))
-        .args(args)
-        .output()
-        .expect("spawn superjam");
-    let stdout = String::from_utf8(out.stdout.clone()).unwrap();
-    let stderr = String::from_utf8(out.stderr.clone()).unwrap();
-    (out, stdout, stderr)
-}
 
 /// `mc --json` prints one object with every documented key; the chain has no overlap; a second
 /// call for more sweeps continues from the first call's checkpoint.
@@ -29,24 +21,27 @@ fn mc_prints_its_keys_and_continues_a_chain() {
     let cache = dir.path().join("cache");
     let cache = cache.to_str().unwrap();
     let run = |sweeps: &str| {
-        let (out, stdout, stderr) = superjam(&[
-            "mc",
-            "--p",
-            "1.5",
-            "--axes",
-            "1,1,1",
-            "--n",
-            "64",
-            "--phi",
-            "0.5",
-            "--sweeps",
-            sweeps,
-            "--tune-sweeps",
-            "100",
-            "--json",
-            "--cache",
-            cache,
-        ]);
+        let (out, stdout, stderr) = superjam(
+            &[
+                "mc",
+                "--p",
+                "1.5",
+                "--axes",
+                "1,1,1",
+                "--n",
+                "64",
+                "--phi",
+                "0.5",
+                "--sweeps",
+                sweeps,
+                "--tune-sweeps",
+                "100",
+                "--json",
+                "--cache",
+                cache,
+            ],
+            "",
+        );
         assert!(out.status.success(), "{stderr}");
         let v: Value = serde_json::from_str(stdout.trim()).unwrap();
         v
@@ -144,7 +139,7 @@ fn mc_and_protocol2_refuse_bad_input() {
         let mut all: Vec<&str> = args.to_vec();
         all.extend_from_slice(&sphere);
         all.extend_from_slice(&["--cache", cache]);
-        let (out, stdout, stderr) = superjam(&all);
+        let (out, stdout, stderr) = superjam(&all, "");
         assert!(!out.status.success(), "{all:?} succeeded");
         assert!(
             stderr.contains(needle),
