@@ -12,12 +12,12 @@
 //!   Monte Carlo and the thermalised start of Protocol 2, one packing from a request.
 //! - [`analysis`]: the dynamical matrix, quartic modes (two counts), order parameters and contact
 //!   curvature of a packing.
-//! - [`io`]: the versioned packing file, exporters (OVITO XYZ, GSD, LAMMPS), the cache.
+//! - [`io`]: the versioned packing file, exporters (OVITO XYZ, GSD, LAMMPS), the cache, and
+//!   the atomic file writes and CSV tables every writer uses.
 //! - [`render`]: pictures of packings, the exact surfaces ray cast.
 //! - [`pipeline`]: the paper's figures as stages, and the studies built on the engine.
 //! - [`plot`]: the shared plotting style (bundled font, PNG and SVG).
 //! - [`cli`]: the `superjam` command line.
-//! - [`io_util`]: atomic file writes and CSV tables.
 //!
 //! Features: `app` (default) adds [`cli`], [`pipeline`], [`plot`] and [`render`] with their
 //! dependencies (clap, plotters, indicatif, image); without it the crate is the engine alone.
@@ -32,7 +32,6 @@ pub mod contact;
 pub mod energy;
 pub mod geometry;
 pub mod io;
-pub mod io_util;
 pub mod minimize;
 #[cfg(feature = "app")]
 pub mod pipeline;

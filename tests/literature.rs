@@ -9,7 +9,7 @@
 
 use superjam::geometry::Shape;
 use superjam::pipeline::literature;
-use superjam::pipeline::survey::{self, Row};
+use superjam::pipeline::survey::{self, PackingRow};
 use superjam::protocol::params::JamParams;
 use superjam::protocol::run::{pack, PackRequest};
 
@@ -71,11 +71,11 @@ fn mean_and_error(x: &[f64]) -> (f64, f64) {
     (m, sd / (x.len() as f64).sqrt())
 }
 
-fn rows(name: &str) -> Vec<Row> {
+fn rows(name: &str) -> Vec<PackingRow> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("data")
         .join(format!("{name}.csv"));
-    let rows: Vec<Row> = superjam::io_util::read_csv(&path).unwrap();
+    let rows: Vec<PackingRow> = superjam::io::files::read_csv(&path).unwrap();
     assert!(
         rows.iter()
             .all(|r| r.scale == "quick" || r.scale == "paper"),
@@ -176,7 +176,7 @@ fn spheroids_follow_donev_et_al() {
 #[test]
 fn survey_matches_the_seed_paper() {
     let t = table("fig5");
-    let disordered: Vec<Row> = rows("fig5")
+    let disordered: Vec<PackingRow> = rows("fig5")
         .into_iter()
         .filter(|r| r.c4 <= ORDERED_C4)
         .collect();

@@ -6,7 +6,7 @@
 use superjam::pipeline::batch::Shard;
 use superjam::pipeline::scale::Scale;
 use superjam::pipeline::stage::{self, Context};
-use superjam::pipeline::survey::{self, Row};
+use superjam::pipeline::survey::{self, PackingRow};
 
 fn ctx(dir: &std::path::Path, scale: Scale) -> Context {
     Context::new(dir, scale)
@@ -14,7 +14,7 @@ fn ctx(dir: &std::path::Path, scale: Scale) -> Context {
 
 /// The survey columns that the snapshots lock, rounded: φ to 1e-4 and z to 1e-3 (far above
 /// rounding differences between machines, far below any change of the protocol).
-fn digest(rows: &[Row]) -> String {
+fn digest(rows: &[PackingRow]) -> String {
     let mut s = String::from("family p w1 w2 n seed phi z n_c n_r n_c_iso confirmed\n");
     for r in rows {
         s.push_str(&format!(
@@ -38,7 +38,7 @@ fn digest(rows: &[Row]) -> String {
 
 /// The order columns (Figs. 4 and 13), rounded to 1e-3: the order parameters are smooth in the
 /// orientations, which rounding moves by ~1e-12.
-fn digest_order(rows: &[Row]) -> String {
+fn digest_order(rows: &[PackingRow]) -> String {
     let mut s = String::from("family p w1 w2 seed s2 c4 c4_literal s2_local c4_local\n");
     for r in rows {
         s.push_str(&format!(
@@ -76,7 +76,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
         .all(|r| (0.0..=1.0).contains(&r.s2) && r.c4 <= 1.0 && r.c4_literal <= 1.0));
     insta::assert_snapshot!("order", digest_order(&order));
     let bins: Vec<superjam::pipeline::figures::fig14::BinRow> =
-        superjam::io_util::read_csv(&c.table("fig14")).unwrap();
+        superjam::io::files::read_csv(&c.table("fig14")).unwrap();
     let mut k = String::from("family p w1 w2 z finite above infinite median\n");
     for g in survey::groups(&bins) {
         let r = &g[0];
@@ -91,7 +91,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     }
     insta::assert_snapshot!("fig14", k);
     let modes: Vec<superjam::pipeline::figures::fig09::ModeRow> =
-        superjam::io_util::read_csv(&c.table("fig9")).unwrap();
+        superjam::io::files::read_csv(&c.table("fig9")).unwrap();
     let mut m = String::from("family p w1 w2 n_c n_c_iso n_q_perturbation n_q_rank modes\n");
     for g in survey::groups(&modes) {
         let r = &g[0];
@@ -116,8 +116,8 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     }
     insta::assert_snapshot!("fig9", m);
     // Figs. 8 and 11: Protocol 2 series and Protocol 1 of the same shapes, and their counts
-    let p2: Vec<superjam::pipeline::figures::fig08::Row> =
-        superjam::io_util::read_csv(&c.table("fig8")).unwrap();
+    let p2: Vec<superjam::pipeline::figures::fig08::ChainRow> =
+        superjam::io::files::read_csv(&c.table("fig8")).unwrap();
     assert!(p2.iter().any(|r| r.protocol == 2) && p2.iter().any(|r| r.protocol == 1));
     let mut d8 = String::from("protocol family p w1 w2 n seed mc_sweeps phi z n_c s2 c4\n");
     for r in &p2 {
@@ -141,7 +141,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     }
     insta::assert_snapshot!("fig8", d8);
     let counts: Vec<superjam::pipeline::figures::fig11::CountRow> =
-        superjam::io_util::read_csv(&c.table("fig11")).unwrap();
+        superjam::io::files::read_csv(&c.table("fig11")).unwrap();
     assert_eq!(counts.len(), p2.iter().filter(|r| r.protocol == 2).count());
     let mut d11 = String::from("family p mc_sweeps n_c n_c_iso n_q_perturbation n_q_rank\n");
     for r in &counts {
@@ -170,7 +170,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     let lines = cat.lines().count() - 1;
     assert!(lines > 200, "{lines} catalogue shapes");
     let shapes: Vec<superjam::pipeline::figures::fig12::ShapeRow> =
-        superjam::io_util::read_csv(&c.table("fig12")).unwrap();
+        superjam::io::files::read_csv(&c.table("fig12")).unwrap();
     let digest12: String = shapes
         .iter()
         .map(|s| {
@@ -187,7 +187,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     let mut dp = String::from("table panel protocol p w1 w2 n seed mc_sweeps phi z s2 c4 color\n");
     for table in ["fig2", "fig4_panels", "fig8_panels"] {
         let rows: Vec<superjam::pipeline::figures::gallery::PanelRow> =
-            superjam::io_util::read_csv(&c.table(table)).unwrap();
+            superjam::io::files::read_csv(&c.table(table)).unwrap();
         for r in &rows {
             let packing = superjam::io::Packing::read(c.data_dir.join(&r.packing)).unwrap();
             assert_eq!(packing.n, r.n);
@@ -241,7 +241,7 @@ fn shards_merged_equal_one_whole_run() {
     let fig5 = stage::find("fig5").unwrap();
     (fig5.compute)(&w).unwrap();
     // every column but the wall time, which differs between runs of one packing
-    let table = |c: &Context| -> Vec<Row> {
+    let table = |c: &Context| -> Vec<PackingRow> {
         let mut rows = survey::read_table(c, "fig5").unwrap();
         rows.iter_mut().for_each(|r| r.wall_s = 0.0);
         rows
@@ -252,7 +252,7 @@ fn shards_merged_equal_one_whole_run() {
     let reqs = survey::requests(&w, &superjam::pipeline::catalogue::smoke()).unwrap();
     let keys: Vec<_> = reqs
         .iter()
-        .map(|r| superjam::pipeline::cached::cache_key(r).unwrap())
+        .map(|r| superjam::pipeline::packing_cache::cache_key(r).unwrap())
         .collect();
     // The split follows the cache keys, which change with the engine version: take the fewest
     // shards of which none owns the whole and at least two own a part (a real split; a shard
@@ -330,7 +330,7 @@ fn failed_packings_are_listed_not_tabulated() {
     let done = survey::measure_table(&c, "probe", &reqs, count).unwrap();
     let b = done.batch.unwrap();
     assert_eq!((b.computed, b.failed), (1, 1));
-    let rows: Vec<survey::Failure> = superjam::io_util::read_csv(&c.table("probe")).unwrap();
+    let rows: Vec<survey::Failure> = superjam::io::files::read_csv(&c.table("probe")).unwrap();
     assert_eq!(
         rows[0].n, 1,
         "the table sees only the packing that was made"

@@ -5,7 +5,7 @@ use superjam::energy::force_balance;
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
 use superjam::minimize::{FireParams, Method, StopReason};
-use superjam::pipeline::cached::{cache_key, pack_cached};
+use superjam::pipeline::packing_cache::{cache_key, pack_cached};
 use superjam::protocol::compress::jam;
 use superjam::protocol::init::random_dilute;
 use superjam::protocol::params::{Criterion, JamParams, Minimisers};

@@ -7,7 +7,7 @@ use support::superjam;
 use serde_json::Value;
 use superjam::geometry::{order::global_order, Shape};
 use superjam::io::Cache;
-use superjam::pipeline::cached::pack_cached;
+use superjam::pipeline::packing_cache::pack_cached;
 use superjam::protocol::mc::McParams;
 use superjam::protocol::params::JamParams;
 use superjam::protocol::run::PackRequest;

@@ -5,8 +5,8 @@
 use super::usage_ensure;
 use crate::analysis::modes::PerturbationSettings;
 use crate::analysis::{analyze, AnalyzeOptions};
+use crate::io::files::write_csv;
 use crate::io::Packing;
-use crate::io_util::write_csv;
 use anyhow::{Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};

@@ -111,7 +111,7 @@ pub struct ReportArgs {
 
 pub fn report(args: ReportArgs) -> Result<ExitCode> {
     let ctx = Context::new(&args.root, Scale::Quick);
-    let path = crate::pipeline::report::write(&ctx, &args.root)?;
+    let path = crate::pipeline::paper_report::write(&ctx, &args.root)?;
     eprintln!("wrote {}", path.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -7,7 +7,7 @@ use super::{usage_bail, usage_ensure};
 use crate::energy::GaussNewtonParams;
 use crate::io::{write_gsd, write_lammps_data, write_ovito_xyz, Cache, Packing};
 use crate::minimize::{FireParams, Method};
-use crate::pipeline::cached::pack_cached;
+use crate::pipeline::packing_cache::pack_cached;
 use crate::protocol::compress::Progress;
 use crate::protocol::mc::McParams;
 use crate::protocol::objective::BalanceTest;

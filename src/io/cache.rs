@@ -502,10 +502,10 @@ fn unique_suffix() -> String {
     format!("{}-{n}-{nanos}", std::process::id())
 }
 
-/// Writes an entry atomically (`io_util::replace_file`: a unique temporary file, synced, then
+/// Writes an entry atomically (`files::replace_file`: a unique temporary file, synced, then
 /// renamed over `path`).
 fn write_unique_then_rename(path: &Path, bytes: &[u8]) -> Result<(), CacheError> {
-    crate::io_util::replace_file(path, bytes).map_err(|source| CacheError::Io {
+    crate::io::files::replace_file(path, bytes).map_err(|source| CacheError::Io {
         path: path.to_path_buf(),
         source,
     })

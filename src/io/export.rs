@@ -210,7 +210,7 @@ pub fn write_lammps_data(
 }
 
 fn write(path: &Path, text: &str) -> Result<(), PackingError> {
-    crate::io_util::write_atomic(path, text.as_bytes()).map_err(|cause| PackingError::Write {
+    crate::io::files::write_atomic(path, text.as_bytes()).map_err(|cause| PackingError::Write {
         path: path.to_path_buf(),
         cause,
     })

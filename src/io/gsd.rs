@@ -377,7 +377,7 @@ pub fn gsd_bytes(packing: &Packing) -> Result<Vec<u8>, PackingError> {
 pub fn write_gsd(packing: &Packing, path: impl AsRef<Path>) -> Result<(), PackingError> {
     let path = path.as_ref();
     let bytes = gsd_bytes(packing)?;
-    crate::io_util::write_atomic(path, &bytes).map_err(|cause| PackingError::Write {
+    crate::io::files::write_atomic(path, &bytes).map_err(|cause| PackingError::Write {
         path: path.to_path_buf(),
         cause,
     })

@@ -8,9 +8,11 @@
 //!   `particles/type_shapes`).
 //! - [`cache`]: [`Cache`], results stored by a blake3 hash of their inputs and the engine
 //!   version, with checksummed entries (a corrupt entry is quarantined and recomputed).
+//! - [`files`]: the one atomic file write, and CSV tables.
 
 pub mod cache;
 pub mod export;
+pub mod files;
 pub mod gsd;
 pub mod packing;
 

@@ -394,7 +394,7 @@ impl Packing {
     pub fn write(&self, path: impl AsRef<Path>) -> Result<(), PackingError> {
         let path = path.as_ref();
         let text = self.to_json()?;
-        crate::io_util::write_atomic(path, text.as_bytes()).map_err(|cause| PackingError::Write {
+        crate::io::files::write_atomic(path, text.as_bytes()).map_err(|cause| PackingError::Write {
             path: path.to_path_buf(),
             cause,
         })

@@ -7,7 +7,7 @@
 //! falls in residue class K − 1 modulo N, so the split does not depend on which stage asks, and
 //! the shards' caches merge into one ([`crate::io::Cache::merge_from`]).
 
-use super::cached::{cache_key, lookup, pack_and_store, Cached, CachedError};
+use super::packing_cache::{cache_key, lookup, pack_and_store, Cached, CachedError};
 use crate::io::{Cache, CacheKey, Packing};
 use crate::protocol::run::PackRequest;
 use anyhow::{Context, Result};
@@ -59,7 +59,7 @@ pub struct BatchReport {
     /// Computed now.
     pub computed: usize,
     /// Failed, now or in an earlier run (the protocol reported an error; recorded in the cache,
-    /// see [`super::cached::pack_and_store`]).
+    /// see [`super::packing_cache::pack_and_store`]).
     pub failed: usize,
     /// Left to other shards.
     pub skipped: usize,

@@ -341,7 +341,7 @@ pub fn run_and_save(
     fig_dir: &std::path::Path,
 ) -> anyhow::Result<Vec<Point>> {
     let points = run(pairs_per_family);
-    crate::io_util::write_csv(&data_dir.join("contact_speed_accuracy.csv"), &points)?;
+    crate::io::files::write_csv(&data_dir.join("contact_speed_accuracy.csv"), &points)?;
     crate::plot::save(
         &SpeedFigure { points: &points },
         fig_dir,

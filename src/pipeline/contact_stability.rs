@@ -68,7 +68,7 @@ struct Case {
 
 /// Outcome of one solve.
 #[derive(Clone, Debug, Serialize)]
-pub struct Row {
+pub struct StabilityRow {
     pub p: f64,
     pub kind: &'static str,
     pub aspect: f64,
@@ -282,7 +282,7 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
-fn solve_case(case: &Case) -> [Row; 2] {
+fn solve_case(case: &Case) -> [StabilityRow; 2] {
     let settings = SolverSettings::default();
     let mk =
         |start, res: &Result<Contact, _>, cross: f64, warm_error: f64, pi: &Pose, pj: &Pose| {
@@ -311,7 +311,7 @@ fn solve_case(case: &Case) -> [Row; 2] {
                     format!("{e}"),
                 ),
             };
-            Row {
+            StabilityRow {
                 p: case.shape_i.p(),
                 kind: case.kind,
                 aspect: aspect(&case.shape_j),
@@ -401,7 +401,7 @@ fn solve_case(case: &Case) -> [Row; 2] {
 }
 
 /// Runs the sweep (in parallel; rows in a fixed order whatever the thread count).
-pub fn run(cfg: &SweepConfig) -> Vec<Row> {
+pub fn run(cfg: &SweepConfig) -> Vec<StabilityRow> {
     let cs = cases(cfg);
     cs.par_iter().flat_map_iter(solve_case).collect()
 }
@@ -412,7 +412,7 @@ pub fn run(cfg: &SweepConfig) -> Vec<Row> {
 pub const SILENT_FAILURE_TOL: f64 = 1e-10;
 
 /// Rows that returned a number the cross-checks contradict.
-pub fn silent_failures(rows: &[Row]) -> Vec<&Row> {
+pub fn silent_failures(rows: &[StabilityRow]) -> Vec<&StabilityRow> {
     rows.iter()
         .filter(|r| {
             r.ok && (!r.eta.is_finite()
@@ -426,7 +426,7 @@ pub fn silent_failures(rows: &[Row]) -> Vec<&Row> {
 
 /// Per (p, kind, start): counts, success rate, iterations and worst errors.
 #[derive(Clone, Debug, Serialize)]
-pub struct Summary {
+pub struct StabilityCell {
     pub p: f64,
     pub kind: &'static str,
     pub start: &'static str,
@@ -447,7 +447,7 @@ fn max_finite(it: impl Iterator<Item = f64>) -> f64 {
     it.filter(|x| x.is_finite()).fold(0.0, f64::max)
 }
 
-pub fn summarize(rows: &[Row]) -> Vec<Summary> {
+pub fn summarize(rows: &[StabilityRow]) -> Vec<StabilityCell> {
     let mut keys: Vec<(f64, &'static str, &'static str)> = vec![];
     for r in rows {
         let k = (r.p, r.kind, r.start);
@@ -458,14 +458,14 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
     let silent = silent_failures(rows);
     keys.into_iter()
         .map(|(p, kind, start)| {
-            let g: Vec<&Row> = rows
+            let g: Vec<&StabilityRow> = rows
                 .iter()
                 .filter(|r| r.p == p && r.kind == kind && r.start == start)
                 .collect();
             let mut its: Vec<u32> = g.iter().filter(|r| r.ok).map(|r| r.iterations).collect();
             its.sort_unstable();
             let failures = g.iter().filter(|r| !r.ok).count();
-            Summary {
+            StabilityCell {
                 p,
                 kind,
                 start,
@@ -493,7 +493,7 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
 }
 
 /// Runs the sweep with a progress bar (cases per second, ETA).
-pub fn run_with_progress(cfg: &SweepConfig) -> Vec<Row> {
+pub fn run_with_progress(cfg: &SweepConfig) -> Vec<StabilityRow> {
     use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
     let cs = cases(cfg);
     let bar = ProgressBar::new(cs.len() as u64).with_style(
@@ -513,23 +513,23 @@ pub fn run_with_progress(cfg: &SweepConfig) -> Vec<Row> {
 
 /// Writes the summary table and the failures (with reproducible inputs) as CSV.
 pub fn write_tables(
-    rows: &[Row],
-    summary: &[Summary],
+    rows: &[StabilityRow],
+    summary: &[StabilityCell],
     dir: &std::path::Path,
 ) -> anyhow::Result<()> {
-    crate::io_util::write_csv(&dir.join("contact_stability.csv"), summary)?;
+    crate::io::files::write_csv(&dir.join("contact_stability.csv"), summary)?;
     let silent = silent_failures(rows);
-    let failed: Vec<&Row> = rows
+    let failed: Vec<&StabilityRow> = rows
         .iter()
         .filter(|r| !r.ok || silent.iter().any(|s| std::ptr::eq(*s, *r)))
         .collect();
-    crate::io_util::write_csv(&dir.join("contact_stability_failures.csv"), &failed)?;
+    crate::io::files::write_csv(&dir.join("contact_stability_failures.csv"), &failed)?;
     Ok(())
 }
 
 /// The figure: iterations (cold, warm) and worst errors per p and case kind.
 pub struct StabilityFigure<'a> {
-    pub summary: &'a [Summary],
+    pub summary: &'a [StabilityCell],
     pub total: usize,
     pub failures: usize,
     pub silent: usize,
@@ -612,7 +612,7 @@ impl crate::plot::Figure for StabilityFigure<'_> {
                 .map_err(err)?;
             for (k, kind) in kinds.iter().enumerate() {
                 let c = color(k);
-                let pts: Vec<(f64, &Summary)> = self
+                let pts: Vec<(f64, &StabilityCell)> = self
                     .summary
                     .iter()
                     .filter(|s| s.start == *start && s.kind == *kind)
@@ -721,7 +721,7 @@ impl crate::plot::Figure for StabilityFigure<'_> {
 
 /// What `superjam contact-stability` reports.
 #[derive(Clone, Debug, Serialize)]
-pub struct Report {
+pub struct StabilityReport {
     pub solves: usize,
     pub failures: usize,
     pub silent_failures: usize,
@@ -735,7 +735,7 @@ pub fn run_and_save(
     cfg: &SweepConfig,
     data_dir: &std::path::Path,
     fig_dir: &std::path::Path,
-) -> anyhow::Result<Report> {
+) -> anyhow::Result<StabilityReport> {
     let t = std::time::Instant::now();
     let rows = run_with_progress(cfg);
     let seconds = t.elapsed().as_secs_f64();
@@ -750,7 +750,7 @@ pub fn run_and_save(
         silent,
     };
     crate::plot::save(&fig, fig_dir, "contact_stability")?;
-    Ok(Report {
+    Ok(StabilityReport {
         solves: rows.len(),
         failures,
         silent_failures: silent,

@@ -10,7 +10,7 @@ pub const CSV: &str = include_str!("../../data/reference/literature.csv");
 
 /// One row of `literature.csv`.
 #[derive(Clone, Debug, Deserialize)]
-pub struct Row {
+pub struct LiteratureRow {
     pub source: String,
     pub shape: String,
     pub params: String,
@@ -20,7 +20,7 @@ pub struct Row {
     pub note: String,
 }
 
-impl Row {
+impl LiteratureRow {
     /// The value as a number, or the middle and half-width of a range `a-b`.
     pub fn number(&self) -> Option<(f64, f64)> {
         if let Ok(x) = self.value.trim().parse::<f64>() {
@@ -38,7 +38,7 @@ impl Row {
 }
 
 /// All rows.
-pub fn rows() -> Result<Vec<Row>> {
+pub fn rows() -> Result<Vec<LiteratureRow>> {
     parse(CSV, "literature.csv")
 }
 

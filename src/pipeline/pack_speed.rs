@@ -39,7 +39,7 @@ pub fn set() -> Vec<Entry> {
 
 /// One timed packing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Row {
+pub struct SpeedRow {
     pub engine_version: String,
     pub family: String,
     pub p: f64,
@@ -65,14 +65,14 @@ pub fn run(
     n: usize,
     seeds: u64,
     jobs: usize,
-    mut report: impl FnMut(&Row, usize, usize) + Send,
-) -> Result<Vec<Row>> {
-    let mut rows: Vec<Row> = if path.exists() {
-        crate::io_util::read_csv(path)?
+    mut report: impl FnMut(&SpeedRow, usize, usize) + Send,
+) -> Result<Vec<SpeedRow>> {
+    let mut rows: Vec<SpeedRow> = if path.exists() {
+        crate::io::files::read_csv(path)?
     } else {
         Vec::new()
     };
-    let done = |rows: &[Row], e: &Entry, seed: u64| {
+    let done = |rows: &[SpeedRow], e: &Entry, seed: u64| {
         rows.iter().any(|r| {
             r.engine_version == crate::ENGINE_VERSION
                 && (r.p, r.w1, r.w2, r.n, r.seed) == (e.p, e.w1, e.w2, n, seed)
@@ -99,7 +99,7 @@ pub fn run(
             g.0.push(row.clone());
             g.0.sort_by_key(order);
             g.1 += 1;
-            crate::io_util::write_csv(path, &g.0)?;
+            crate::io::files::write_csv(path, &g.0)?;
             let done = g.1;
             (g.2)(&row, done, total);
         }
@@ -116,7 +116,7 @@ pub fn run(
 }
 
 /// Sort key of a row: rows of older engines first, then set order, N and seed.
-fn order(r: &Row) -> (bool, usize, usize, u64) {
+fn order(r: &SpeedRow) -> (bool, usize, usize, u64) {
     let k = set()
         .iter()
         .position(|e| (e.p, e.w1, e.w2) == (r.p, r.w1, r.w2))
@@ -125,7 +125,7 @@ fn order(r: &Row) -> (bool, usize, usize, u64) {
 }
 
 /// One packing on one core, timed.
-fn time_one(e: &Entry, n: usize, seed: u64) -> Result<Row> {
+fn time_one(e: &Entry, n: usize, seed: u64) -> Result<SpeedRow> {
     let shape = e.shape()?;
     let req = PackRequest {
         shape: shape.spec(),
@@ -141,7 +141,7 @@ fn time_one(e: &Entry, n: usize, seed: u64) -> Result<Row> {
     let t0 = std::time::Instant::now();
     let made = pool.install(|| pack(&req, |_| {}));
     let wall_s = t0.elapsed().as_secs_f64();
-    let mut row = Row {
+    let mut row = SpeedRow {
         engine_version: crate::ENGINE_VERSION.to_string(),
         family: e.family.key().to_string(),
         p: e.p,
@@ -172,7 +172,7 @@ fn time_one(e: &Entry, n: usize, seed: u64) -> Result<Row> {
 }
 
 /// Median and maximum wall time of the rows of this engine version with a packing.
-pub fn summary(rows: &[Row]) -> Option<(f64, f64, usize)> {
+pub fn summary(rows: &[SpeedRow]) -> Option<(f64, f64, usize)> {
     let mut t: Vec<f64> = rows
         .iter()
         .filter(|r| r.engine_version == crate::ENGINE_VERSION && r.error.is_empty())
@@ -202,7 +202,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.csv");
         let n = 12;
-        let row = |e: &Entry, engine: &str| Row {
+        let row = |e: &Entry, engine: &str| SpeedRow {
             engine_version: engine.into(),
             family: e.family.key().into(),
             p: e.p,
@@ -219,12 +219,12 @@ mod tests {
         };
         // Everything but the sphere is done for this engine; the sphere only for an old one.
         let set = set();
-        let mut rows: Vec<Row> = set[1..]
+        let mut rows: Vec<SpeedRow> = set[1..]
             .iter()
             .map(|e| row(e, crate::ENGINE_VERSION))
             .collect();
         rows.push(row(&set[0], "0.0.0+old"));
-        crate::io_util::write_csv(&path, &rows).unwrap();
+        crate::io::files::write_csv(&path, &rows).unwrap();
         let mut computed = Vec::new();
         let all = run(&path, n, 1, 1, |r, k, total| {
             computed.push((r.p, r.w1, r.w2, k, total))
@@ -232,7 +232,7 @@ mod tests {
         .unwrap();
         assert_eq!(computed, vec![(1.0, 1.0, 1.0, 1, 1)]);
         assert_eq!(all.len(), set.len() + 1);
-        let back: Vec<Row> = crate::io_util::read_csv(&path).unwrap();
+        let back: Vec<SpeedRow> = crate::io::files::read_csv(&path).unwrap();
         assert_eq!(back, all);
         // old engine first, then the set in order, the new sphere row leading it
         assert_eq!(back[0].engine_version, "0.0.0+old");

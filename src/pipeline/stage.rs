@@ -47,7 +47,7 @@ impl Context {
     /// The rows of the table `<stem>.csv` (an error naming the file if it is missing or a row
     /// is malformed).
     pub fn read<T: serde::de::DeserializeOwned>(&self, stem: &str) -> Result<Vec<T>> {
-        crate::io_util::read_csv(&self.table(stem))
+        crate::io::files::read_csv(&self.table(stem))
     }
 
     /// Draws `fig` to `<figures>/<stem>.png` and `.svg` (a stage's plot step); returns both paths.

@@ -18,7 +18,7 @@ pub const SEED: u64 = 2019;
 
 /// One jammed packing, measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Row {
+pub struct PackingRow {
     pub scale: String,
     pub family: String,
     pub p: f64,
@@ -53,7 +53,7 @@ pub struct Row {
     pub c4_local: f64,
 }
 
-impl Row {
+impl PackingRow {
     pub fn family(&self) -> Family {
         Family::from_key(&self.family).unwrap_or(Family::NearSphere)
     }
@@ -137,7 +137,7 @@ pub fn measure_table<R: Serialize>(
             })
             .collect();
         let path = ctx.table(name);
-        crate::io_util::write_csv(&path, &measure(&packings)?)?;
+        crate::io::files::write_csv(&path, &measure(&packings)?)?;
         tables.push(path);
         let fpath = failures_path(ctx, name);
         if failures.is_empty() {
@@ -148,7 +148,7 @@ pub fn measure_table<R: Serialize>(
                 _ => {}
             }
         } else {
-            crate::io_util::write_csv(&fpath, &failures)?;
+            crate::io::files::write_csv(&fpath, &failures)?;
             tables.push(fpath);
         }
     }
@@ -169,7 +169,7 @@ pub fn read_failures(ctx: &Context, name: &str) -> Result<Vec<Failure>> {
     if !path.exists() {
         return Ok(Vec::new());
     }
-    crate::io_util::read_csv(&path)
+    crate::io::files::read_csv(&path)
 }
 
 /// A table row of one catalogue shape (p, w1, w2).
@@ -177,7 +177,7 @@ pub trait OfShape {
     fn shape_key(&self) -> (f64, f64, f64);
 }
 
-impl OfShape for Row {
+impl OfShape for PackingRow {
     fn shape_key(&self) -> (f64, f64, f64) {
         (self.p, self.w1, self.w2)
     }
@@ -202,7 +202,7 @@ fn rows(
     entries: &[Entry],
     reqs: &[PackRequest],
     packings: &[Option<Packing>],
-) -> Result<Vec<Row>> {
+) -> Result<Vec<PackingRow>> {
     let seeds = ctx.scale.seeds() as usize;
     let mut rows = Vec::with_capacity(reqs.len());
     for (k, packing) in packings.iter().enumerate() {
@@ -227,7 +227,7 @@ fn rows(
                 reqs[k].seed
             )
         })?;
-        rows.push(Row {
+        rows.push(PackingRow {
             scale: ctx.scale.to_string(),
             family: e.family.key().to_string(),
             p: e.p,
@@ -288,12 +288,12 @@ pub struct ShapeMean {
 }
 
 /// The most seeds any shape of the table has.
-pub fn seeds_per_shape(rows: &[Row]) -> usize {
+pub fn seeds_per_shape(rows: &[PackingRow]) -> usize {
     by_shape(rows).iter().map(|m| m.seeds).max().unwrap_or(0)
 }
 
 /// Groups rows by shape (consecutive rows of one shape) and averages.
-pub fn by_shape(rows: &[Row]) -> Vec<ShapeMean> {
+pub fn by_shape(rows: &[PackingRow]) -> Vec<ShapeMean> {
     groups(rows)
         .into_iter()
         .map(|group| {
@@ -326,9 +326,9 @@ pub fn compute_table(ctx: &Context, name: &str, entries: &[Entry]) -> Result<Com
 }
 
 /// Reads a survey table and checks it is not empty.
-pub fn read_table(ctx: &Context, name: &str) -> Result<Vec<Row>> {
+pub fn read_table(ctx: &Context, name: &str) -> Result<Vec<PackingRow>> {
     let path = ctx.table(name);
-    let rows: Vec<Row> = crate::io_util::read_csv(&path)?;
+    let rows: Vec<PackingRow> = crate::io::files::read_csv(&path)?;
     if rows.is_empty() {
         anyhow::bail!("{} has no rows", path.display());
     }

@@ -50,7 +50,7 @@ pub fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
 }
 
 /// Draws `fig` to `<dir>/<stem>.png` and `<dir>/<stem>.svg`, each drawn in memory and written
-/// atomically (`io_util::write_atomic`). Returns both paths.
+/// atomically (`io::files::write_atomic`). Returns both paths.
 pub fn save(fig: &impl Figure, dir: &Path, stem: &str) -> Result<(PathBuf, PathBuf)> {
     ensure_font();
     let (w, h) = fig.size();
@@ -70,8 +70,8 @@ pub fn save(fig: &impl Figure, dir: &Path, stem: &str) -> Result<(PathBuf, PathB
     }
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
-    crate::io_util::write_atomic(&png, &encode_png(&rgb, w, h)?)?;
-    crate::io_util::write_atomic(&svg, svg_text.as_bytes())?;
+    crate::io::files::write_atomic(&png, &encode_png(&rgb, w, h)?)?;
+    crate::io::files::write_atomic(&svg, svg_text.as_bytes())?;
     Ok((png, svg))
 }
 

@@ -1,5 +1,5 @@
 //! One packing from a request: the initial state (random and dilute, or Protocol 2's
-//! thermalised state at φ_i), Protocol 1's compression, and the packing file with its summary. `pipeline::cached` runs requests through the content-addressed cache, so that
+//! thermalised state at φ_i), Protocol 1's compression, and the packing file with its summary. `pipeline::packing_cache` runs requests through the content-addressed cache, so that
 //! finished packings are never recomputed and an interrupted batch resumes where it stopped.
 
 use super::compress::{jam, Jammed, Progress};

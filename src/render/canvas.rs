@@ -131,7 +131,7 @@ impl Canvas {
 
     /// Writes the picture as a PNG file, atomically.
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        crate::io_util::write_atomic(path, &self.png()?)
+        crate::io::files::write_atomic(path, &self.png()?)
             .with_context(|| format!("writing {}", path.display()))
     }
 }

@@ -7,7 +7,7 @@ use super::style;
 use crate::pipeline::catalogue::{self, Family};
 use crate::pipeline::literature;
 use crate::pipeline::stage::{Computed, Context, Stage};
-use crate::pipeline::survey::{self, Row};
+use crate::pipeline::survey::{self, PackingRow};
 use crate::plot::{self, err, Figure, Glyph, Marker};
 use anyhow::Result;
 use plotters::coord::Shift;
@@ -107,7 +107,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
     let mut done = survey::compute_table(ctx, "fig3", &entries(ctx))?;
     if !done.tables.is_empty() {
         let path = ctx.table("fig3_literature");
-        crate::io_util::write_csv(&path, &literature_rows()?)?;
+        crate::io::files::write_csv(&path, &literature_rows()?)?;
         done.tables.push(path);
     }
     Ok(done)
@@ -120,7 +120,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
 }
 
 struct Fig3 {
-    rows: Vec<Row>,
+    rows: Vec<PackingRow>,
     lit: Vec<LitRow>,
 }
 
@@ -188,11 +188,11 @@ impl Figure for Fig3 {
             chart
                 .draw_series(
                     pts.iter()
-                        .map(|&(x, y, _)| ours.element((x, y), style::R, col)),
+                        .map(|&(x, y, _)| ours.element((x, y), style::MARKER_SIZE, col)),
                 )
                 .map_err(err)?
                 .label("superjam, Protocol 1")
-                .legend(move |(px, py)| ours.element((px + 10, py), style::R, col));
+                .legend(move |(px, py)| ours.element((px + 10, py), style::MARKER_SIZE, col));
             let mut series: Vec<&str> = lit.iter().map(|l| l.series.as_str()).collect();
             series.dedup();
             for (k, name) in series.into_iter().enumerate() {
@@ -221,11 +221,13 @@ impl Figure for Fig3 {
                     chart
                         .draw_series(
                             rows.iter()
-                                .map(|l| theirs.element((l.x, l.phi), style::R, c)),
+                                .map(|l| theirs.element((l.x, l.phi), style::MARKER_SIZE, c)),
                         )
                         .map_err(err)?
                         .label(name.to_string())
-                        .legend(move |(px, py)| theirs.element((px + 10, py), style::R, c));
+                        .legend(move |(px, py)| {
+                            theirs.element((px + 10, py), style::MARKER_SIZE, c)
+                        });
                 }
             }
             let pos = if panel == "a" {

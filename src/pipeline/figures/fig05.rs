@@ -4,7 +4,7 @@
 use super::style;
 use crate::pipeline::catalogue;
 use crate::pipeline::stage::{Computed, Context, Stage};
-use crate::pipeline::survey::{self, Row};
+use crate::pipeline::survey::{self, PackingRow};
 use crate::plot::{self, err, Figure};
 use anyhow::Result;
 use plotters::coord::Shift;
@@ -34,7 +34,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
 }
 
 struct Fig5 {
-    rows: Vec<Row>,
+    rows: Vec<PackingRow>,
 }
 
 impl Figure for Fig5 {

@@ -5,7 +5,7 @@
 use super::style;
 use crate::pipeline::catalogue;
 use crate::pipeline::stage::{Computed, Context, Stage};
-use crate::pipeline::survey::{self, Row, ShapeMean};
+use crate::pipeline::survey::{self, PackingRow, ShapeMean};
 use crate::plot::{self, err, Figure};
 use anyhow::Result;
 use plotters::coord::Shift;
@@ -32,7 +32,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
 }
 
 struct Fig6 {
-    rows: Vec<Row>,
+    rows: Vec<PackingRow>,
 }
 
 impl Figure for Fig6 {

@@ -142,7 +142,7 @@ fn protocol1_requests(scale: Scale) -> Result<Vec<PackRequest>> {
 
 /// One packing of either protocol.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Row {
+pub struct ChainRow {
     pub scale: String,
     pub protocol: u8,
     pub family: String,
@@ -168,7 +168,7 @@ pub struct Row {
     pub wall_s: f64,
 }
 
-impl Row {
+impl ChainRow {
     pub fn entry(&self) -> Entry {
         Entry::new(self.p, self.w1, self.w2)
     }
@@ -183,13 +183,13 @@ impl Row {
     }
 }
 
-impl survey::OfShape for Row {
+impl survey::OfShape for ChainRow {
     fn shape_key(&self) -> (f64, f64, f64) {
         (self.p, self.w1, self.w2)
     }
 }
 
-fn row(scale: Scale, e: &Entry, req: &PackRequest, p: &Packing) -> Result<Row> {
+fn row(scale: Scale, e: &Entry, req: &PackRequest, p: &Packing) -> Result<ChainRow> {
     let s = p
         .summary
         .as_ref()
@@ -205,7 +205,7 @@ fn row(scale: Scale, e: &Entry, req: &PackRequest, p: &Packing) -> Result<Row> {
             .map(|v| v as usize)
             .ok_or_else(|| anyhow!("summary without {k}"))
     };
-    Ok(Row {
+    Ok(ChainRow {
         scale: scale.to_string(),
         protocol: if req.thermal.is_some() { 2 } else { 1 },
         family: e.family.key().to_string(),
@@ -315,7 +315,7 @@ fn panel_requests(scale: Scale) -> Result<Vec<(&'static str, PackRequest)>> {
 }
 
 /// The rows of `fig8.csv`.
-pub fn read_table(ctx: &Context) -> Result<Vec<Row>> {
+pub fn read_table(ctx: &Context) -> Result<Vec<ChainRow>> {
     ctx.read("fig8")
 }
 
@@ -344,7 +344,10 @@ pub fn label(e: &Entry) -> String {
 }
 
 /// Each shape's Protocol 1 mean of (x, y) over its seeds.
-pub fn protocol1_means(rows: &[Row], xy: impl Fn(&Row) -> (f64, f64)) -> Vec<(Entry, f64, f64)> {
+pub fn protocol1_means(
+    rows: &[ChainRow],
+    xy: impl Fn(&ChainRow) -> (f64, f64),
+) -> Vec<(Entry, f64, f64)> {
     shapes()
         .into_iter()
         .filter_map(|e| {
@@ -367,8 +370,8 @@ pub fn protocol1_means(rows: &[Row], xy: impl Fn(&Row) -> (f64, f64)) -> Vec<(En
 /// legend entry per shape and protocol.
 pub fn draw_protocols<'a, DB, CT>(
     chart: &mut ChartContext<'a, DB, CT>,
-    rows: &[Row],
-    xy: impl Fn(&Row) -> (f64, f64) + Copy,
+    rows: &[ChainRow],
+    xy: impl Fn(&ChainRow) -> (f64, f64) + Copy,
 ) -> Result<()>
 where
     DB: DrawingBackend + 'a,
@@ -384,10 +387,13 @@ where
             .collect();
         if !pts.is_empty() {
             chart
-                .draw_series(pts.iter().map(|&p| mk.element(p, super::style::R, col)))
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| mk.element(p, super::style::MARKER_SIZE, col)),
+                )
                 .map_err(err)?
                 .label(format!("{}, Protocol 2", label(&e)))
-                .legend(move |(x, y)| mk.element((x + 10, y), super::style::R, col));
+                .legend(move |(x, y)| mk.element((x + 10, y), super::style::MARKER_SIZE, col));
         }
     }
     for (e, x, y) in protocol1_means(rows, xy) {
@@ -395,12 +401,12 @@ where
         chart
             .draw_series(std::iter::once(mk.element(
                 (x, y),
-                super::style::R + 2.0,
+                super::style::MARKER_SIZE + 2.0,
                 col,
             )))
             .map_err(err)?
             .label(format!("{}, Protocol 1 (mean)", label(&e)))
-            .legend(move |(px, py)| mk.element((px + 10, py), super::style::R, col));
+            .legend(move |(px, py)| mk.element((px + 10, py), super::style::MARKER_SIZE, col));
     }
     Ok(())
 }
@@ -415,7 +421,7 @@ pub fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// "scale paper: N = 400, Protocol 2 chains (seed 2019), N_s up to 100000".
-pub fn scale_note(rows: &[Row]) -> String {
+pub fn scale_note(rows: &[ChainRow]) -> String {
     let max = rows.iter().filter_map(|r| r.mc_sweeps).max().unwrap_or(0);
     format!(
         "scale {}: N = {}, Protocol 2 chains (seed {}), N_s up to {max}",
@@ -452,7 +458,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
 }
 
 struct Fig8 {
-    rows: Vec<Row>,
+    rows: Vec<ChainRow>,
 }
 
 impl Figure for Fig8 {

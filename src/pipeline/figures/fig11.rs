@@ -7,10 +7,10 @@
 //! Tables: `fig11.csv` (one row per Protocol 2 packing: its counts), `fig11_spectra.csv` (the
 //! non-trivial modes of the three packings of panel (b)).
 
-use super::fig08::{self, Row as PackingRow};
+use super::fig08::{self, ChainRow};
 use super::fig09::LAMBDA_FLOOR;
 use crate::analysis::report::{analyze, AnalyzeOptions};
-use crate::io_util::write_csv;
+use crate::io::files::write_csv;
 use crate::pipeline::stage::{Computed, Context, Stage};
 use crate::pipeline::survey;
 use crate::plot::{self, err, Figure};
@@ -155,7 +155,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
 }
 
 struct Fig11 {
-    packings: Vec<PackingRow>,
+    packings: Vec<ChainRow>,
     counts: Vec<CountRow>,
     spectra: Vec<SpectrumRow>,
 }

@@ -120,8 +120,8 @@ fn compute(ctx: &Context) -> Result<Computed> {
         }
     }
     let (a, b) = (ctx.table("fig12"), ctx.table("fig12_curves"));
-    crate::io_util::write_csv(&a, &shapes)?;
-    crate::io_util::write_csv(&b, &curves)?;
+    crate::io::files::write_csv(&a, &shapes)?;
+    crate::io::files::write_csv(&b, &curves)?;
     Ok(Computed {
         tables: vec![a, b],
         batch: None,

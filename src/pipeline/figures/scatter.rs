@@ -3,7 +3,7 @@
 
 use super::style;
 use crate::pipeline::stage::Context;
-use crate::pipeline::survey::{self, Row};
+use crate::pipeline::survey::{self, PackingRow};
 use crate::plot::{self, err, Figure};
 use anyhow::Result;
 use plotters::coord::Shift;
@@ -16,8 +16,8 @@ pub struct Panel {
     pub caption: &'static str,
     pub x_desc: &'static str,
     pub y_desc: &'static str,
-    pub x: fn(&Row) -> f64,
-    pub y: fn(&Row) -> f64,
+    pub x: fn(&PackingRow) -> f64,
+    pub y: fn(&PackingRow) -> f64,
     pub diagonal: bool,
     /// Where the legend goes (a corner the points leave free).
     pub legend: SeriesLabelPosition,
@@ -26,7 +26,7 @@ pub struct Panel {
 /// Panels side by side under one title (the figure's name; the scale is appended).
 pub struct Scatter {
     pub title: &'static str,
-    pub rows: Vec<Row>,
+    pub rows: Vec<PackingRow>,
     pub panels: Vec<Panel>,
 }
 
@@ -88,7 +88,7 @@ impl Figure for Scatter {
                 &self.rows,
                 |r| Some(r.family()),
                 |r| ((p.x)(r), (p.y)(r)),
-                style::R,
+                style::MARKER_SIZE,
             )?;
             plot::legend(&mut chart, p.legend.clone(), 13)?;
         }

@@ -2,14 +2,14 @@
 //! bars over seeds, and the line saying which scale made a figure.
 
 use crate::pipeline::catalogue::Family;
-use crate::pipeline::survey::{self, Row, ShapeMean};
+use crate::pipeline::survey::{self, PackingRow, ShapeMean};
 use crate::plot::{self, err, Glyph, Marker};
 use anyhow::Result;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 /// Marker radius in pixels.
-pub const R: f64 = 6.0;
+pub const MARKER_SIZE: f64 = 6.0;
 
 /// The paper's symbol for a family (Fig. 4): filled squares, circles and up-triangles for the
 /// oblate, prolate and self-dual ellipsoids, open down-triangles for general ellipsoids, open
@@ -34,7 +34,7 @@ pub fn marker(f: Family) -> (Marker, RGBColor) {
 }
 
 /// "scale quick: N = 128, 2 seed(s) per shape, Protocol 1" from the rows behind a figure.
-pub fn scale_note(rows: &[Row]) -> String {
+pub fn scale_note(rows: &[PackingRow]) -> String {
     format!(
         "scale {}: N = {}, {} seed(s) per shape, Protocol 1",
         rows[0].scale,
@@ -110,7 +110,13 @@ where
             error_bar(x(m), v - s, v + s, marker(m.family).1)
         }))
         .map_err(err)?;
-    draw_families(chart, means, |m| Some(m.family), |m| (x(m), y(m).0), R)
+    draw_families(
+        chart,
+        means,
+        |m| Some(m.family),
+        |m| (x(m), y(m).0),
+        MARKER_SIZE,
+    )
 }
 
 /// A vertical error bar from `lo` to `hi` at `x` (a plain line: no centre mark under the

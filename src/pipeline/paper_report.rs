@@ -6,8 +6,8 @@
 use super::catalogue::Family;
 use super::figures::fig12::ShapeRow;
 use super::stage::Context;
-use super::survey::{self, Row, ShapeMean};
-use crate::io_util::{read_csv, write_atomic};
+use super::survey::{self, PackingRow, ShapeMean};
+use crate::io::files::{read_csv, write_atomic};
 use anyhow::Result;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -109,7 +109,7 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-fn scale_line(rows: &[Row]) -> String {
+fn scale_line(rows: &[PackingRow]) -> String {
     let seeds = survey::seeds_per_shape(rows);
     format!(
         "*Scale `{}`: N = {}, {} seed(s) per shape, {} packings.*",
@@ -142,7 +142,7 @@ fn fig2(ctx: &Context, w: &mut String) -> Result<()> {
 /// The picture and table of a stage's rendered panels (`super::figures::gallery`).
 fn panels(ctx: &Context, w: &mut String, table: &str, name: &str) -> Result<()> {
     use super::figures::gallery::PanelRow;
-    let rows: Vec<PanelRow> = crate::io_util::read_csv(&ctx.table(table))?;
+    let rows: Vec<PanelRow> = crate::io::files::read_csv(&ctx.table(table))?;
     let Some(first) = rows.first() else {
         return Ok(());
     };
@@ -381,7 +381,7 @@ fn fig4(ctx: &Context, w: &mut String) -> Result<()> {
         writeln!(w, "Panels (b) and (c), the paper's example packings coloured by local order: (b) p = 0.75, w = 0.3 with global S2 = 0.11, (c) superballs p = 2 with C4 = 0.37.\n")?;
         panels(ctx, w, "fig4_panels", "Fig. 4(b, c)")?;
         let picked: Vec<super::figures::gallery::PanelRow> =
-            crate::io_util::read_csv(&ctx.table("fig4_panels"))?;
+            crate::io::files::read_csv(&ctx.table("fig4_panels"))?;
         if let [b, c] = picked.as_slice() {
             writeln!(w, "Ours: (b) S2 = {:.2} (paper 0.11), (c) C4 = {:.2} (paper 0.37), each the most ordered of the scale's seeds at N = {} (the disordered baseline 1/√N is {:.2}). Both show the paper's point, local order in a Protocol 1 packing; how much depends on the seed (the survey above gives the spread over seeds), and the most ordered of several seeds can lie well above a single example.\n", b.s2, c.c4, b.n, 1.0 / (b.n as f64).sqrt())?;
         }
@@ -401,7 +401,7 @@ fn fig4(ctx: &Context, w: &mut String) -> Result<()> {
         rows.len(),
         1.0 / n.sqrt()
     )?;
-    let flat: Vec<&Row> = rows.iter().filter(|r| r.beta < 1.0 - 1e-9).collect();
+    let flat: Vec<&PackingRow> = rows.iter().filter(|r| r.beta < 1.0 - 1e-9).collect();
     if flat.len() > 2 {
         let c = correlation(
             &flat.iter().map(|r| r.beta).collect::<Vec<_>>(),
@@ -409,13 +409,13 @@ fn fig4(ctx: &Context, w: &mut String) -> Result<()> {
         );
         writeln!(w, "- β < 1: correlation of S2 with β = {c:.2} over {} packings (the paper: S2 rises as β falls, i.e. negative).", flat.len())?;
     }
-    let long: Vec<&Row> = rows.iter().filter(|r| r.beta > 1.0 + 1e-9).collect();
+    let long: Vec<&PackingRow> = rows.iter().filter(|r| r.beta > 1.0 + 1e-9).collect();
     if long.len() > 2 {
         let s: Vec<f64> = long.iter().map(|r| r.s2).collect();
         let (m, sd) = survey::mean_std(&s);
         writeln!(w, "- β > 1: S2 = {m:.3} ± {sd:.3} over {} packings, correlation with β {:.2} (the paper: roughly independent of β).", long.len(), correlation(&long.iter().map(|r| r.beta).collect::<Vec<_>>(), &s))?;
     }
-    let balls: Vec<&Row> = rows
+    let balls: Vec<&PackingRow> = rows
         .iter()
         .filter(|r| r.family() == Family::Superball)
         .collect();
@@ -585,11 +585,11 @@ fn fig8(ctx: &Context, w: &mut String) -> Result<()> {
     writeln!(w)?;
     for e in fig08::shapes() {
         let name = if fig08::nematic(&e) { "S2" } else { "C4" };
-        let p2: Vec<&fig08::Row> = rows
+        let p2: Vec<&fig08::ChainRow> = rows
             .iter()
             .filter(|r| r.entry() == e && r.protocol == 2)
             .collect();
-        let p1: Vec<&fig08::Row> = rows
+        let p1: Vec<&fig08::ChainRow> = rows
             .iter()
             .filter(|r| r.entry() == e && r.protocol == 1)
             .collect();
@@ -723,7 +723,7 @@ fn fig6(ctx: &Context, w: &mut String) -> Result<()> {
     writeln!(w, "![Fig. 6](../figures/fig6.png)\n")?;
     writeln!(w, "> Paper: \"The coordination number at jamming onset z_J versus asphericity 𝒜 for packings generated via Protocol 1 for (a) spheroids and (b) all other shapes. [...] The horizontal dashed lines in (a) and (b) indicate z_iso = 10 and 12 for the respective families of shapes. The vertical dotted line marks the threshold in 𝒜 ∼ 0.05 above which z_J(𝒜) reaches a plateau for spheroids.\" Text: z_J rises continuously from 6; ellipsoids reach z_iso for 𝒜 < 0.35, the p = 0.75, 0.85, 1.5 and 2 superellipsoids do not.\n")?;
     writeln!(w, "{}\n", scale_line(&rows))?;
-    let spheres: Vec<&Row> = rows
+    let spheres: Vec<&PackingRow> = rows
         .iter()
         .filter(|r| r.family() == Family::Sphere)
         .collect();
@@ -824,7 +824,7 @@ fn fig12(ctx: &Context, w: &mut String) -> Result<()> {
     Ok(())
 }
 
-fn timing(rows: &[Row], w: &mut String) -> Result<()> {
+fn timing(rows: &[PackingRow], w: &mut String) -> Result<()> {
     writeln!(w, "## Timing (the pipeline's own table)\n")?;
     writeln!(
         w,
