@@ -6,13 +6,40 @@
 //! it, skipping every (shape, N, seed) it already holds for this engine version.
 
 use super::catalogue::Entry;
+use crate::geometry::order::global_order;
 use crate::protocol::params::JamParams;
-use crate::protocol::run::{pack, PackRequest};
+use crate::protocol::relax::ProtocolError;
+use crate::protocol::run::{pack, PackError, PackRequest};
 use anyhow::{anyhow, Context, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
+
+/// Which set of shapes a run packs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Set {
+    /// The speed benchmark ([`set`]).
+    Benchmark,
+    /// Cube-like superballs p = 2, 2.5, 3, 3.5 and 4 (issue 28's measurement of where Protocol 1
+    /// fails as the faces flatten).
+    CubeSuperballs,
+}
+
+impl Set {
+    /// The set's shapes, in table order.
+    pub fn entries(self) -> Vec<Entry> {
+        match self {
+            Set::Benchmark => set(),
+            Set::CubeSuperballs => [2.0, 2.5, 3.0, 3.5, 4.0]
+                .into_iter()
+                .map(|p| Entry::new(p, 1.0, 1.0))
+                .collect(),
+        }
+    }
+}
 
 /// The benchmark set, in table order.
 pub fn set() -> Vec<Entry> {
@@ -53,8 +80,20 @@ pub struct SpeedRow {
     pub phi: f64,
     pub z: f64,
     pub confirmed: bool,
-    /// The protocol's error when it made no packing (then the numbers above are 0).
+    /// The protocol's error when it made no packing (then φ, z and the evaluations are 0).
     pub error: String,
+    /// Cubatic order C4 of the packing (0 without one).
+    #[serde(default)]
+    pub c4: f64,
+    /// Force balance of the packing, or of the state where an unresolved minimisation stopped.
+    #[serde(default)]
+    pub force_balance: f64,
+    /// φ where an unresolved minimisation stopped (0 otherwise).
+    #[serde(default)]
+    pub phi_failed: f64,
+    /// Fast-phase steps retreated from because neither minimiser resolved them.
+    #[serde(default)]
+    pub fast_retreats: usize,
 }
 
 /// Packs every shape of [`set`] × seeds 1..=`seeds` at `n` not yet in the table at `path` (for
@@ -62,6 +101,7 @@ pub struct SpeedRow {
 /// an interrupted run loses only the packings in flight). Returns the whole table.
 pub fn run(
     path: &Path,
+    shapes: &[Entry],
     n: usize,
     seeds: u64,
     jobs: usize,
@@ -78,9 +118,9 @@ pub fn run(
                 && (r.p, r.w1, r.w2, r.n, r.seed) == (e.p, e.w1, e.w2, n, seed)
         })
     };
-    let todo: Vec<(Entry, u64)> = set()
-        .into_iter()
-        .flat_map(|e| (1..=seeds).map(move |s| (e, s)))
+    let todo: Vec<(Entry, u64)> = shapes
+        .iter()
+        .flat_map(|&e| (1..=seeds).map(move |s| (e, s)))
         .filter(|(e, s)| !done(&rows, e, *s))
         .collect();
     let total = todo.len();
@@ -97,7 +137,7 @@ pub fn run(
             let row = time_one(e, n, *seed)?;
             let mut g = shared.lock().map_err(|_| anyhow!("a job panicked"))?;
             g.0.push(row.clone());
-            g.0.sort_by_key(order);
+            g.0.sort_by_key(|r| order(r, shapes));
             g.1 += 1;
             crate::io::files::write_csv(path, &g.0)?;
             let done = g.1;
@@ -116,8 +156,8 @@ pub fn run(
 }
 
 /// Sort key of a row: rows of older engines first, then set order, N and seed.
-fn order(r: &SpeedRow) -> (bool, usize, usize, u64) {
-    let k = set()
+fn order(r: &SpeedRow, shapes: &[Entry]) -> (bool, usize, usize, u64) {
+    let k = shapes
         .iter()
         .position(|e| (e.p, e.w1, e.w2) == (r.p, r.w1, r.w2))
         .unwrap_or(usize::MAX);
@@ -155,18 +195,34 @@ fn time_one(e: &Entry, n: usize, seed: u64) -> Result<SpeedRow> {
         z: 0.0,
         confirmed: false,
         error: String::new(),
+        c4: 0.0,
+        force_balance: 0.0,
+        phi_failed: 0.0,
+        fast_retreats: 0,
     };
     match made {
         Ok(p) => {
             let s = p
                 .summary
+                .as_ref()
                 .ok_or_else(|| anyhow!("a packing without summary"))?;
             row.energy_evaluations = s.energy_evaluations;
             row.phi = s.phi;
             row.z = s.z;
             row.confirmed = s.confirmed;
+            let orient: Vec<_> = p.poses().iter().map(|q| q.orientation).collect();
+            row.c4 = global_order(&shape, &orient).1;
+            let extra = |k: &str| s.extra.get(k).and_then(serde_json::Value::as_f64);
+            row.force_balance = extra("force_balance").unwrap_or(f64::NAN);
+            row.fast_retreats = extra("fast_retreats").unwrap_or(0.0) as usize;
         }
-        Err(err) => row.error = err.to_string(),
+        Err(err) => {
+            if let PackError::Protocol(ProtocolError::Unresolved { phi, balance, .. }) = &err {
+                row.phi_failed = *phi;
+                row.force_balance = *balance;
+            }
+            row.error = err.to_string();
+        }
     }
     Ok(row)
 }
@@ -189,6 +245,142 @@ pub fn summary(rows: &[SpeedRow]) -> Option<(f64, f64, usize)> {
         0.5 * (t[k / 2 - 1] + t[k / 2])
     };
     Some((median, t[k - 1], k))
+}
+
+/// Draws the failure chart of a set (issue 28's): (a) the fraction of packings that finished
+/// against p, one line per N; (b) the force balance of each packing, finished (dots) or where
+/// an unresolved minimisation stopped (crosses), against p, with the threshold Δ. Rows of this
+/// engine version only. Writes `<dir>/<stem>.png` and `.svg`.
+pub fn chart_failures(rows: &[SpeedRow], dir: &Path, stem: &str) -> Result<(PathBuf, PathBuf)> {
+    let rows: Vec<&SpeedRow> = rows
+        .iter()
+        .filter(|r| r.engine_version == crate::ENGINE_VERSION)
+        .collect();
+    if rows.is_empty() {
+        return Err(anyhow!(
+            "no rows of engine {} to chart",
+            crate::ENGINE_VERSION
+        ));
+    }
+    crate::plot::save(&FailureChart { rows }, dir, stem)
+}
+
+struct FailureChart<'a> {
+    rows: Vec<&'a SpeedRow>,
+}
+
+impl crate::plot::Figure for FailureChart<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1400, 600)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        use crate::plot::{color, err, legend, text};
+        let (left, right) = root.split_horizontally(700);
+        let (p_lo, p_hi) = self
+            .rows
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                (lo.min(r.p), hi.max(r.p))
+            });
+        let x = (p_lo - 0.25)..(p_hi + 0.25);
+        let mut ns: Vec<usize> = self.rows.iter().map(|r| r.n).collect();
+        ns.sort_unstable();
+        ns.dedup();
+        let mut a = ChartBuilder::on(&left)
+            .caption("(a) packings that finished", text(20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x.clone(), 0.0..1.05)
+            .map_err(err)?;
+        a.configure_mesh()
+            .x_desc("superball p")
+            .y_desc("fraction jammed")
+            .label_style(text(15))
+            .axis_desc_style(text(17))
+            .draw()
+            .map_err(err)?;
+        for (k, &n) in ns.iter().enumerate() {
+            let mut ps: Vec<f64> = self.rows.iter().filter(|r| r.n == n).map(|r| r.p).collect();
+            ps.sort_by(f64::total_cmp);
+            ps.dedup();
+            let pts: Vec<(f64, f64)> = ps
+                .iter()
+                .map(|&p| {
+                    let of: Vec<_> = self.rows.iter().filter(|r| r.n == n && r.p == p).collect();
+                    let ok = of.iter().filter(|r| r.error.is_empty()).count();
+                    (p, ok as f64 / of.len() as f64)
+                })
+                .collect();
+            let col = color(k);
+            a.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
+                .map_err(err)?
+                .label(format!("N = {n}"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
+            a.draw_series(pts.iter().map(|&p| Circle::new(p, 5, col.filled())))
+                .map_err(err)?;
+        }
+        legend(&mut a, SeriesLabelPosition::LowerLeft, 15)?;
+        let balances: Vec<f64> = self
+            .rows
+            .iter()
+            .map(|r| r.force_balance)
+            .filter(|b| *b > 0.0 && b.is_finite())
+            .collect();
+        let lo = balances.iter().copied().fold(1e-5, f64::min) / 2.0;
+        let hi = balances.iter().copied().fold(1e-3, f64::max) * 2.0;
+        let mut b = ChartBuilder::on(&right)
+            .caption("(b) force balance: finished ● / stopped ✕", text(20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x.clone(), (lo..hi).log_scale())
+            .map_err(err)?;
+        b.configure_mesh()
+            .x_desc("superball p")
+            .y_desc("⟨|Σ f|⟩ / ⟨|f|⟩")
+            .label_style(text(15))
+            .axis_desc_style(text(17))
+            .draw()
+            .map_err(err)?;
+        b.draw_series(LineSeries::new(
+            vec![(x.start, 1e-4), (x.end, 1e-4)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(err)?
+        .label("Δ = 1e-4")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        for (k, &n) in ns.iter().enumerate() {
+            let col = color(k);
+            // the seeds of one p side by side, so that their points do not hide each other
+            let at = |r: &SpeedRow| r.p + 0.04 * (r.seed as f64 - 3.0) + 0.015 * k as f64;
+            let of_n = || {
+                self.rows
+                    .iter()
+                    .filter(move |r| r.n == n && r.force_balance > 0.0)
+            };
+            b.draw_series(
+                of_n()
+                    .filter(|r| r.error.is_empty())
+                    .map(|r| Circle::new((at(r), r.force_balance), 5, col.filled())),
+            )
+            .map_err(err)?;
+            b.draw_series(
+                of_n()
+                    .filter(|r| !r.error.is_empty())
+                    .map(|r| Cross::new((at(r), r.force_balance), 6, col.stroke_width(2))),
+            )
+            .map_err(err)?;
+        }
+        legend(&mut b, SeriesLabelPosition::UpperLeft, 15)?;
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -216,6 +408,10 @@ mod tests {
             z: 6.0,
             confirmed: true,
             error: String::new(),
+            c4: 0.1,
+            force_balance: 1e-5,
+            phi_failed: 0.0,
+            fast_retreats: 0,
         };
         // Everything but the sphere is done for this engine; the sphere only for an old one.
         let set = set();
@@ -226,7 +422,7 @@ mod tests {
         rows.push(row(&set[0], "0.0.0+old"));
         crate::io::files::write_csv(&path, &rows).unwrap();
         let mut computed = Vec::new();
-        let all = run(&path, n, 1, 1, |r, k, total| {
+        let all = run(&path, &set, n, 1, 1, |r, k, total| {
             computed.push((r.p, r.w1, r.w2, k, total))
         })
         .unwrap();
@@ -239,7 +435,20 @@ mod tests {
         assert_eq!((back[1].p, back[1].w1, back[1].w2), (1.0, 1.0, 1.0));
         assert!(back[1].confirmed && back[1].energy_evaluations > 1);
         // nothing left: a second run computes nothing
-        let again = run(&path, n, 1, 1, |_, _, _| panic!("recomputed")).unwrap();
+        let again = run(&path, &set, n, 1, 1, |_, _, _| panic!("recomputed")).unwrap();
         assert_eq!(again, all);
+    }
+
+    /// Tables written before the failure columns existed still read, with those columns 0.
+    #[test]
+    fn older_tables_read() {
+        let text = "engine_version,family,p,w1,w2,n,seed,wall_s,energy_evaluations,phi,z,confirmed,error\n\
+                    0.1.0+x,superball,1.5,1.0,1.0,400,1,9.5,1000,0.71,8.0,true,\n";
+        let rows: Vec<SpeedRow> = csv::Reader::from_reader(text.as_bytes())
+            .deserialize()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(rows.len(), 1);
+        assert_eq!((rows[0].c4, rows[0].fast_retreats), (0.0, 0));
     }
 }
