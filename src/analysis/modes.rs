@@ -188,7 +188,9 @@ pub struct PerturbationSettings {
     /// Smallest ΔU, relative to U₀, used for slopes. Default 1e-6.
     pub resolution: f64,
     /// Total-energy curves (the whole system re-solved, new contacts included) for every this
-    /// many probed modes; the classification uses the network energy only. Default 10.
+    /// many probed modes; the classification uses the network energy only. Such a curve runs the
+    /// whole grid and costs about as much as the network curves of several quartic modes, so
+    /// they are sparse: enough to see ΔU(δ) over the spectrum. Default 50.
     pub total_every: usize,
     /// Stop after this many consecutive quadratic modes. Default 20.
     pub stop_after: usize,
@@ -213,7 +215,7 @@ impl Default for PerturbationSettings {
             excess_threshold: 3.0,
             max_open_fraction: 0.5,
             resolution: 1e-6,
-            total_every: 10,
+            total_every: 50,
             stop_after: 20,
             max_modes: 0,
             start: 0,
