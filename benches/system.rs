@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the total energy and gradient (`system::energy_grad/<family>/<N>`):
 //! a random state compressed affinely from φ = 0.3 to φ = 0.62 (overlapping, as in a minimiser
 //! near jamming), evaluated repeatedly so that every pair is warm-started, as in a minimisation.
-//! N from 100 to 3200 shows the scaling (it must be linear). `system::energy_grad_jammed`
+//! N from 100 to 10⁴ shows the scaling (it must be linear). `system::energy_grad_jammed`
 //! evaluates a jammed N = 400 packing (the self-dual ellipsoid fixture of the analysis tests,
 //! `tests/fixtures/analysis/sd_n400_s1.json`, Protocol 1 at U/N ≈ 1e-10).
 
@@ -27,7 +27,7 @@ fn bench(c: &mut Criterion) {
         // general exponents (q = 2.43, 2p = 1.7): the support form with anchored powers
         ("p0.85_0.7_1_2", Shape::new(0.85, [0.7, 1.0, 2.0]).unwrap()),
     ] {
-        for n in [100usize, 400, 1600, 3200] {
+        for n in [100usize, 400, 1600, 3200, 10_000] {
             let mut s = dense(&shape, n);
             let mut grad = vec![0.0; n * s.coords_per_particle()];
             s.energy_grad(&mut grad).expect("first evaluation");
