@@ -37,6 +37,10 @@ fig8 *FLAGS:
 fig9 *FLAGS:
     cargo run --release -- fig 9 {{FLAGS}}
 
+# Fig. 10: quartic modes (Delta U along eigenmodes) and N_c against N_c^iso - N_q.
+fig10 *FLAGS:
+    cargo run --release -- fig 10 {{FLAGS}}
+
 # Fig. 11: z_J of Protocol 2 packings, spectra and the N_c = N_c^iso - N_q relation.
 fig11 *FLAGS:
     cargo run --release -- fig 11 {{FLAGS}}

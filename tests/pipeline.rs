@@ -163,6 +163,39 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
         ));
     }
     insta::assert_snapshot!("fig11", d11);
+    // Fig. 10: the counts of every survey packing, and which modes the curves follow
+    let c10: Vec<superjam::pipeline::figures::fig10::CountRow> =
+        superjam::io::files::read_csv(&c.table("fig10")).unwrap();
+    let curves: Vec<superjam::pipeline::figures::fig10::CurveRow> =
+        superjam::io::files::read_csv(&c.table("fig10_curves")).unwrap();
+    let mut d10 = String::from("family p w1 w2 seed n_c n_c_iso n_q_rank holds\n");
+    for r in &c10 {
+        d10.push_str(&format!(
+            "{} {} {} {} {} {} {} {} {}\n",
+            r.family,
+            r.p,
+            r.w1,
+            r.w2,
+            r.seed,
+            r.n_contacts,
+            r.n_contacts_iso,
+            r.n_quartic_rank,
+            r.holds()
+        ));
+    }
+    let mut shown: Vec<(String, usize, bool)> = curves
+        .iter()
+        .map(|r| (r.packing.clone(), r.mode, r.quartic))
+        .collect();
+    shown.dedup();
+    assert!(
+        shown.iter().any(|s| s.2) && shown.iter().any(|s| !s.2),
+        "{shown:?}"
+    );
+    for (packing, mode, quartic) in shown {
+        d10.push_str(&format!("{packing} mode {mode} quartic {quartic}\n"));
+    }
+    insta::assert_snapshot!("fig10", d10);
     let lit = std::fs::read_to_string(c.table("fig3_literature")).unwrap();
     insta::assert_snapshot!("fig3_literature", lit);
     // Fig. 12: the catalogue and its curves, rounded

@@ -61,7 +61,7 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
          all pairs\" is read as the standard per-particle Q-tensor (checked against freud).\n"
     )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
-    let sections: [(&str, Section); 11] = [
+    let sections: [(&str, Section); 12] = [
         ("fig2", fig2),
         ("fig3", fig3),
         ("fig4", fig4),
@@ -69,6 +69,7 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
         ("fig6", fig6),
         ("fig8", fig8),
         ("fig9", fig9),
+        ("fig10", fig10),
         ("fig11", fig11),
         ("fig12", fig12),
         ("fig13", fig13),
@@ -615,6 +616,76 @@ fn fig8(ctx: &Context, w: &mut String) -> Result<()> {
         )?;
     }
     writeln!(w, "\nAt this N the order reached depends on the chain: a small box crystallises or aligns as a whole, and the most ordered packing need not be the longest chain's. The paper's φ_i, N_s and box are not known beyond \"φ_i ∼ 0.55\"; docs/decisions/0001-protocol2-monte-carlo.md records the N = 400 chains tried.\n")?;
+    Ok(())
+}
+
+fn fig10(ctx: &Context, w: &mut String) -> Result<()> {
+    use super::figures::fig10::{CountRow, CurveRow, PAPER_Z_RIGHT};
+    let counts: Vec<CountRow> = read_csv(&ctx.table("fig10"))?;
+    let curves: Vec<CurveRow> = read_csv(&ctx.table("fig10_curves"))?;
+    writeln!(w, "## Fig. 10: quartic modes\n")?;
+    writeln!(w, "![Fig. 10](../figures/fig10.png)\n")?;
+    writeln!(w, "> Paper: along a quartic eigenmode \"ΔU first increases quadratically with the perturbation amplitude δ, but then scales as δ⁴ beyond a characteristic amplitude δ* that scales to zero with decreasing pressure\" (two p = 1.5 packings, z_J = 8.205 and {PAPER_Z_RIGHT}); (b) N_c = N_c^iso − N_q for all the configurations of Figs. 5 and 6.\n")?;
+    let Some(first) = counts.first() else {
+        return Ok(());
+    };
+    writeln!(w, "*Scale `{}`: N = {}. (a) Fig. 9's Protocol 1 superball p = 1.5 (left) and the Protocol 2 p = 1.5 packing of Fig. 8's chain whose z_J is closest to {PAPER_Z_RIGHT} (right); ΔU is the even part of the total energy along the mode, quartic modes by `analyze`'s count (a). (b) N_q by the rank of the contact Jacobian for each Protocol 1 survey packing.*\n", first.scale, first.n)?;
+    for which in ["protocol1", "protocol2"] {
+        let rows: Vec<&CurveRow> = curves.iter().filter(|r| r.packing == which).collect();
+        let Some(r0) = rows.first() else {
+            writeln!(w, "- {which}: no packing.")?;
+            continue;
+        };
+        // δ*: where ΔU first exceeds twice its harmonic part ½λδ², per quartic mode
+        let mut modes: Vec<usize> = rows.iter().filter(|r| r.quartic).map(|r| r.mode).collect();
+        modes.dedup();
+        let n = r0.n as f64;
+        let stars: Vec<f64> = modes
+            .iter()
+            .filter_map(|m| {
+                rows.iter()
+                    .filter(|r| r.mode == *m && r.lambda > 0.0)
+                    .find(|r| r.delta_u_per_n * n > 2.0 * 0.5 * r.lambda * r.delta * r.delta)
+                    .map(|r| r.delta)
+            })
+            .collect();
+        let star = if stars.is_empty() {
+            "none within the grid".to_string()
+        } else {
+            let lo = stars.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = stars.iter().copied().fold(0.0, f64::max);
+            format!("{lo:.1e} to {hi:.1e}")
+        };
+        writeln!(
+            w,
+            "- {}: z_J = {:.3}, pressure {:.2e}{}; δ* (ΔU > 2 · ½λδ²) of the {} quartic modes drawn: {star}.",
+            if which == "protocol1" { "Protocol 1" } else { "Protocol 2" },
+            r0.z,
+            r0.pressure,
+            r0.mc_sweeps.map_or(String::new(), |s| format!(", N_s = {s}")),
+            modes.len()
+        )?;
+    }
+    let held = counts.iter().filter(|r| r.holds()).count();
+    writeln!(
+        w,
+        "- (b): N_c = N_c^iso − N_q holds exactly for **{held} of {}** Protocol 1 packings.",
+        counts.len()
+    )?;
+    for r in counts.iter().filter(|r| !r.holds()) {
+        writeln!(
+            w,
+            "  - {} ({}, {}, {}) seed {}: N_c = {}, N_c^iso − N_q = {}.",
+            r.family,
+            r.p,
+            r.w1,
+            r.w2,
+            r.seed,
+            r.n_contacts,
+            r.n_contacts_iso as i64 - r.n_quartic_rank
+        )?;
+    }
+    writeln!(w)?;
     Ok(())
 }
 

@@ -95,6 +95,7 @@ pub fn all() -> Vec<Stage> {
         figures::fig06::stage(),
         figures::fig08::stage(),
         figures::fig09::stage(),
+        figures::fig10::stage(),
         figures::fig11::stage(),
         figures::fig12::stage(),
         figures::fig13::stage(),

@@ -8,6 +8,7 @@ pub mod fig05;
 pub mod fig06;
 pub mod fig08;
 pub mod fig09;
+pub mod fig10;
 pub mod fig11;
 pub mod fig12;
 pub mod fig13;
