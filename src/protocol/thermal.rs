@@ -7,10 +7,10 @@
 //! expansion), and from there by the Monte Carlo itself ([`HardMc::compress_to`]): sweeps
 //! alternate with affine compressions that halve the closest pair's gap, so the state reaching
 //! φ_i has relaxed as a fluid, with step sizes that fit it. The soft compression alone, all
-//! the way to φ_i, leaves near-contacts everywhere: the steps tuned there came out 10 times
-//! too small and the chain had not relaxed after 2·10⁴ sweeps (oblate w = 0.3, N = 400); the
-//! Monte Carlo compression alone is limited by the closest of N²/2 pairs and took over 2·10⁴
-//! sweeps from φ = 0.1. Above the shape's jamming density either stage stops with an error.
+//! the way to φ_i, leaves near-contacts everywhere, so the steps tuned there come out far too
+//! small; the Monte Carlo compression alone is limited by the closest of N²/2 pairs (the
+//! measurements: docs/decisions/0001). Above the shape's jamming density either stage stops
+//! with an error.
 //!
 //! The chain's checkpoints go to the content-addressed cache under the chain's identity and
 //! sweep count ([`chain_key`]): a request for more sweeps of the same chain continues from the

@@ -64,12 +64,10 @@ pub fn phi_i(e: &Entry) -> f64 {
     }
 }
 
-/// φ_i of the oblate chain: the paper's "φ_i ∼ 0.55". At N = 400 and 2·10⁴–3·10⁴ sweeps the
-/// chain stayed isotropic at 0.55 and 0.575 (S2 < 0.1) and was glassy at 0.6
-/// (docs/decisions/0001-protocol2-monte-carlo.md).
+/// φ_i of the oblate chain: the paper's "φ_i ∼ 0.55". What chains at other φ_i ordered is in
+/// docs/decisions/0001-protocol2-monte-carlo.md; the series' order is in `data/fig8.csv`.
 pub const PHI_I_OBLATE: f64 = 0.55;
-/// φ_i of the superball chains: the paper's value. At N = 400 the p = 1.5 chain grows a
-/// plastic crystal (Q6 ≈ 0.41 at 0.57 and 0.6) without cubatic order (C4 < 0.15 up to 0.65).
+/// φ_i of the superball chains: the paper's value.
 pub const PHI_I_SUPERBALL: f64 = 0.55;
 
 /// Particles per packing: the scale's N, but 64 at smoke scale (the Monte Carlo box must hold

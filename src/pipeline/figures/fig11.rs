@@ -184,7 +184,7 @@ impl Figure for Fig11 {
             .map_err(err)?;
         super::style::axes(&mut a, "φ_J", "z_J")?;
         fig08::draw_protocols(&mut a, &self.packings, |r| (r.phi, r.z))?;
-        plot::legend(&mut a, SeriesLabelPosition::UpperRight, 12)?;
+        plot::legend(&mut a, SeriesLabelPosition::LowerRight, 12)?;
         // (b) sorted eigenvalues of three p = 1.5 packings
         let y_max = self
             .spectra
@@ -240,7 +240,17 @@ impl Figure for Fig11 {
             .y_label_area_size(70)
             .build_cartesian_2d(lo..hi, lo..hi)
             .map_err(err)?;
-        super::style::axes(&mut c, "N_c^iso − N_q", "N_c")?;
+        c.configure_mesh()
+            .x_desc("N_c^iso − N_q")
+            .y_desc("N_c")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .x_labels(6)
+            .label_style(plot::text(16))
+            .axis_desc_style(plot::text(18))
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(err)?;
         super::style::dashed(&mut c, vec![(lo, lo), (hi, hi)], BLACK, 6)?;
         for (rank, name, k) in [(true, "N_q by rank J", 0), (false, "N_q by ΔU(δ)", 1)] {
             let col = plot::color(k);
