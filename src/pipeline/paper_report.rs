@@ -737,7 +737,7 @@ fn fig11(ctx: &Context, w: &mut String) -> Result<()> {
     let zmax = counts.iter().map(|r| r.z).fold(f64::NEG_INFINITY, f64::max);
     writeln!(
         w,
-        "\nThe relation holds for {ok_b} of {} Protocol 2 packings by the rank count and for {ok_a} by the perturbation count (ΔU(δ) classifies a mode from the energy along it, which finite differences blur where quartic and quadratic stiffnesses meet). The largest z_J is {zmax:.3}, against the paper's z_J → 10.\n",
+        "\nThe relation holds for {ok_b} of {} Protocol 2 packings by the rank count and for {ok_a} by the perturbation count. ΔU(δ) classifies a mode by thresholds on the energy along it (slope > 2.5 and excess over ½λδ² > 3), and in the ordered packings the quadratic modes just above the spectrum's quartic gap rise faster than δ² with excesses near 3, so a few of them pass; the rank count, with a clean singular-value gap, is the one the relation is read from (docs/decisions/0001 goes through the exceptions mode by mode). The largest z_J is {zmax:.3}, against the paper's z_J → 10.\n",
         counts.len()
     )?;
     Ok(())
