@@ -164,7 +164,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
     }
     insta::assert_snapshot!("fig11", d11);
     // Fig. 10: the counts of every survey packing, and which modes the curves follow
-    let c10: Vec<superjam::pipeline::figures::fig10::CountRow> =
+    let c10: Vec<superjam::pipeline::figures::fig10::RankRow> =
         superjam::io::files::read_csv(&c.table("fig10")).unwrap();
     let curves: Vec<superjam::pipeline::figures::fig10::CurveRow> =
         superjam::io::files::read_csv(&c.table("fig10_curves")).unwrap();

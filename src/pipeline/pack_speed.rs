@@ -333,8 +333,11 @@ impl crate::plot::Figure for FailureChart<'_> {
             .map(|r| r.force_balance)
             .filter(|b| *b > 0.0 && b.is_finite())
             .collect();
-        let lo = balances.iter().copied().fold(1e-5, f64::min) / 2.0;
-        let hi = balances.iter().copied().fold(1e-3, f64::max) * 2.0;
+        // the threshold the packings were made with (the protocol's default Δ); the axis spans a
+        // decade on either side of it at least
+        let delta = crate::protocol::params::Criterion::default().force_balance_tol;
+        let lo = balances.iter().copied().fold(0.1 * delta, f64::min) / 2.0;
+        let hi = balances.iter().copied().fold(10.0 * delta, f64::max) * 2.0;
         let mut b = ChartBuilder::on(&right)
             .caption("(b) force balance: finished ● / stopped ✕", text(20))
             .margin(15)
@@ -350,11 +353,11 @@ impl crate::plot::Figure for FailureChart<'_> {
             .draw()
             .map_err(err)?;
         b.draw_series(LineSeries::new(
-            vec![(x.start, 1e-4), (x.end, 1e-4)],
+            vec![(x.start, delta), (x.end, delta)],
             BLACK.stroke_width(1),
         ))
         .map_err(err)?
-        .label("Δ = 1e-4")
+        .label(format!("Δ = {delta:e}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
         for (k, &n) in ns.iter().enumerate() {
             let col = color(k);

@@ -620,8 +620,8 @@ fn fig8(ctx: &Context, w: &mut String) -> Result<()> {
 }
 
 fn fig10(ctx: &Context, w: &mut String) -> Result<()> {
-    use super::figures::fig10::{CountRow, CurveRow, PAPER_Z_RIGHT};
-    let counts: Vec<CountRow> = read_csv(&ctx.table("fig10"))?;
+    use super::figures::fig10::{CurveRow, RankRow, PAPER_Z_RIGHT};
+    let counts: Vec<RankRow> = read_csv(&ctx.table("fig10"))?;
     let curves: Vec<CurveRow> = read_csv(&ctx.table("fig10_curves"))?;
     writeln!(w, "## Fig. 10: quartic modes\n")?;
     writeln!(w, "![Fig. 10](../figures/fig10.png)\n")?;
@@ -682,7 +682,7 @@ fn fig10(ctx: &Context, w: &mut String) -> Result<()> {
             r.w2,
             r.seed,
             r.n_contacts,
-            r.n_contacts_iso as i64 - r.n_quartic_rank
+            r.predicted_contacts()
         )?;
     }
     writeln!(w)?;

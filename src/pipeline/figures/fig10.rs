@@ -62,7 +62,7 @@ pub struct CurveRow {
 
 /// One survey packing of panel (b).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CountRow {
+pub struct RankRow {
     pub scale: String,
     pub family: String,
     pub p: f64,
@@ -77,10 +77,15 @@ pub struct CountRow {
     pub n_quartic_rank: i64,
 }
 
-impl CountRow {
+impl RankRow {
+    /// N_c^iso − N_q, the contacts the relation predicts.
+    pub fn predicted_contacts(&self) -> i64 {
+        self.n_contacts_iso as i64 - self.n_quartic_rank
+    }
+
     /// N_c = N_c^iso − N_q.
     pub fn holds(&self) -> bool {
-        self.n_contacts as i64 == self.n_contacts_iso as i64 - self.n_quartic_rank
+        self.n_contacts as i64 == self.predicted_contacts()
     }
 }
 
@@ -206,12 +211,12 @@ fn spread(v: &[usize], k: usize) -> Vec<usize> {
     out
 }
 
-fn count_row(scale: &str, e: &Entry, req: &PackRequest, p: &Packing) -> Result<CountRow> {
+fn count_row(scale: &str, e: &Entry, req: &PackRequest, p: &Packing) -> Result<RankRow> {
     let state = State::new(p).map_err(|err| anyhow!("fig10 {}: {err}", e.label()))?;
     let j = contact_jacobian(&state);
     let rank = quartic_by_rank(&j, &state).map_err(|err| anyhow!("fig10 {}: {err}", e.label()))?;
     let net = &state.network;
-    Ok(CountRow {
+    Ok(RankRow {
         scale: scale.to_string(),
         family: e.family.key().to_string(),
         p: e.p,
@@ -228,7 +233,7 @@ fn count_row(scale: &str, e: &Entry, req: &PackRequest, p: &Packing) -> Result<C
 }
 
 fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
-    let counts: Vec<CountRow> = ctx.read("fig10")?;
+    let counts: Vec<RankRow> = ctx.read("fig10")?;
     let curves: Vec<CurveRow> = ctx.read("fig10_curves")?;
     if counts.is_empty() || curves.is_empty() {
         return Err(anyhow!(
@@ -239,7 +244,7 @@ fn plot(ctx: &Context) -> Result<Vec<PathBuf>> {
 }
 
 struct Fig10 {
-    counts: Vec<CountRow>,
+    counts: Vec<RankRow>,
     curves: Vec<CurveRow>,
 }
 
@@ -356,11 +361,11 @@ where
     Ok(())
 }
 
-fn draw_counts<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, rows: &[CountRow]) -> Result<()>
+fn draw_counts<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, rows: &[RankRow]) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let x = |r: &CountRow| (r.n_contacts_iso as i64 - r.n_quartic_rank) as f64;
+    let x = |r: &RankRow| r.predicted_contacts() as f64;
     let hi = rows
         .iter()
         .map(|r| x(r).max(r.n_contacts as f64))
