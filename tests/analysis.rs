@@ -212,7 +212,7 @@ fn sphere_pair_block_matches_closed_form() {
     );
     let contacts = sys.contacts().unwrap();
     assert_eq!(contacts.len(), 1);
-    let basis = TangentBasis::new(&shape, &sys.orient);
+    let basis = TangentBasis::new(&shape, &sys.orientations);
     let b = pair_block(&sys, &basis, &contacts[0], 1e-7, &tight_settings()).unwrap();
     let d = r.norm();
     let eta = d / (2.0 * radius);
@@ -274,9 +274,9 @@ fn spheroid_spin_changes_no_energy() {
     };
     // semi-axes (1, 1, 1.5): the symmetry axis is body z. U ∝ (1 − η²)² amplifies η's rounding
     // (~1e-16) by 1/(1 − η) ~ 1e5 relative.
-    let u_spin = rotated(base.orient[0] * Vector3::z());
+    let u_spin = rotated(base.orientations[0] * Vector3::z());
     assert!((u_spin - u0).abs() < 1e-9 * u0, "{u0} → {u_spin}");
-    let u_tilt = rotated(base.orient[0] * Vector3::x());
+    let u_tilt = rotated(base.orientations[0] * Vector3::x());
     assert!((u_tilt - u0).abs() > 1e-3 * u0, "{u0} → {u_tilt}");
 }
 

@@ -158,6 +158,10 @@ fn bad_flags_give_a_clear_error() {
         (&["contact", "--gap-tol", "1.5"], "--gap-tol"),
         (&["contact", "/nonexistent/pairs.jsonl"], "cannot open"),
         (&["no-such-command"], "no-such-command"),
+        (
+            &["shape", "--p", "1.5", "--axes", "1e77,1e77,1e77"],
+            "supported magnitudes",
+        ),
         // counts beyond what the machine can do, and a seed range past u64::MAX
         (
             &["pack", "--p", "1", "--axes", "1,1,1", "--n", "1000000000"],
@@ -553,4 +557,37 @@ fn render_draws_a_packing_and_refuses_bad_requests() {
     let (o, _, stderr) = superjam(&["render", p, "--out", "p.jpg"], "");
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr.contains(".png"), "{stderr}");
+}
+
+/// A particle longer than the box touches its own periodic image: not a packing of N particles
+/// (and `analyze` refuses it), so `pack` fails naming the N that would work instead of reporting
+/// it confirmed (issue 23).
+#[test]
+fn pack_refuses_a_particle_touching_its_own_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().to_str().unwrap();
+    let args = [
+        "pack", "--p", "1", "--axes", "1,1,20", "--n", "2", "--json", "--cache", cache,
+    ];
+    let (out, stdout, stderr) = superjam(&args, "");
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stdout.is_empty(), "{stdout}");
+    assert!(
+        stderr.contains("touches its own periodic image"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("N ≥ 764"), "{stderr}");
+}
+
+/// Centres whose distance squared overflows get a clear refusal, not "not finite" (issue 23);
+/// 1e150 apart still answers: for identical axis-aligned particles along x, η = d / (2a) exactly.
+#[test]
+fn contact_refuses_centres_too_far_apart() {
+    let line = |x: f64| pair_line(1.5, [1.0, 1.0, 2.0], [x, 0.0, 0.0], ID, [0.0; 3], ID);
+    let input = format!("{}\n{}\n", line(1e155), line(1e150));
+    let (_, stdout, stderr) = superjam(&["contact"], &input);
+    assert!(stderr.contains("so far apart"), "{stderr}");
+    let lines = json_lines(&stdout);
+    assert!(lines[0]["error"].as_str().unwrap().contains("so far apart"));
+    assert!(close(num(&lines[1], "eta"), 5e149, 1e-12), "{}", lines[1]);
 }

@@ -157,6 +157,33 @@ fn spheroid_surface_area_closed_forms() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// Every supported magnitude gets the right 𝒜 (issue 23: axes of 1e77 gave 𝒜 = −0.42), and
+/// axes beyond it are refused by name: 𝒜 depends on ratios only, so it must equal the unit
+/// shape's to rounding at 1e±70, and V and S keep their homogeneity there.
+#[test]
+fn extreme_magnitudes_answer_or_are_refused() {
+    for &p in &PS {
+        let s = Shape::new(p, [0.7, 1.0, 2.3]).unwrap();
+        for scale in [1e-70, 1e-20, 1e20, 1e70] {
+            let t = Shape::new(p, [0.7 * scale, scale, 2.3 * scale]).unwrap();
+            assert!(
+                (t.asphericity() - s.asphericity()).abs() < 1e-12,
+                "p={p} {scale:e}"
+            );
+            assert!(rel_err(t.volume(), scale.powi(3) * s.volume()) < 1e-12);
+            assert!(rel_err(t.surface_area(), scale.powi(2) * s.surface_area()) < 1e-11);
+        }
+        for axes in [
+            [1e77, 1e77, 1e77],
+            [1e-77, 1e-77, 1e-77],
+            [1e300, 1e300, 1e300],
+        ] {
+            let e = Shape::new(p, axes).unwrap_err();
+            assert!(e.to_string().contains("supported magnitudes"), "{e}");
+        }
+    }
+}
+
 /// Homogeneity V(s·axes) = s³ V, S(s·axes) = s² S (𝒜 scale-free) and invariance under axis
 /// permutations, for every p; and the sphere's V and S.
 #[test]

@@ -4,7 +4,8 @@
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use superjam::minimize::{
-    FireParams, LbfgsParams, Method, Minimizer, Norm, Objective, Report, StopCriteria, StopReason,
+    Algorithm, FireParams, LbfgsParams, Minimization, Minimizer, Norm, Objective, StopCriteria,
+    StopReason,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -246,7 +247,7 @@ fn max_err(x: &[f64], target: &[f64]) -> f64 {
 }
 
 /// The report's numbers describe the state the objective was left in.
-fn assert_report_matches_state<O: Objective>(obj: &mut O, r: &Report) {
+fn assert_report_matches_state<O: Objective>(obj: &mut O, r: &Minimization) {
     let mut g = vec![0.0; obj.dim()];
     let f = obj.value_grad(&mut g);
     assert_eq!(f.to_bits(), r.value.to_bits(), "{r:?}");
@@ -383,7 +384,7 @@ fn fire_with_an_unstable_time_step_is_not_reported_as_converged() {
 fn rigid_alignment_on_quaternions() {
     let q_true = UnitQuaternion::from_euler_angles(2.0, -0.7, 1.2);
     let t_true = Vector3::new(0.3, -1.0, 2.0);
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = Alignment::new(q_true, t_true);
         let r = method.minimize(&mut obj, &StopCriteria::default());
         assert_eq!(r.reason, StopReason::GradientTolerance, "{method:?}: {r:?}");
@@ -395,7 +396,7 @@ fn rigid_alignment_on_quaternions() {
         assert!((obj.t - t_true).norm() < 1e-8);
         // The retraction keeps q a unit quaternion.
         assert!((obj.q.quaternion().norm() - 1.0).abs() < 1e-14);
-        if let Method::Lbfgs(_) = method {
+        if let Algorithm::Lbfgs(_) = method {
             assert_eq!(obj.loose_retracts, 0, "every trial starts from set_state");
         }
         assert_report_matches_state(&mut obj, &r);
@@ -436,7 +437,7 @@ fn max_step_caps_every_move() {
 #[test]
 fn value_tolerance() {
     let quad = Quadratic::new(10, 50.0, 0.0);
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = quad.objective(vec![0.0; 10]);
         let stop = StopCriteria {
             value_tol: Some(1e-6),
@@ -463,8 +464,8 @@ fn objective_test_stops_at_the_first_point_it_holds() {
     assert_eq!(unstable.asked_elsewhere, 0);
     // Rosenbrock's Hessian reaches ~2000 along the path: Δt = 0.01 for FIRE
     for method in [
-        Method::Lbfgs(lbfgs()),
-        Method::Fire(fire().with_time_step(0.01)),
+        Algorithm::Lbfgs(lbfgs()),
+        Algorithm::Fire(fire().with_time_step(0.01)),
     ] {
         let mut free = Flat::new(rosenbrock_start(4), rosenbrock);
         let r = method.minimize(&mut free, &StopCriteria::default());
@@ -473,8 +474,8 @@ fn objective_test_stops_at_the_first_point_it_holds() {
         // the paths where "just evaluated" could go wrong were taken: line searches of more
         // than one trial (L-BFGS), uphill restarts (FIRE)
         match method {
-            Method::Lbfgs(_) => assert!(r.evaluations > r.iterations + 1, "{r:?}"),
-            Method::Fire(_) => assert!(r.restarts > 0, "{r:?}"),
+            Algorithm::Lbfgs(_) => assert!(r.evaluations > r.iterations + 1, "{r:?}"),
+            Algorithm::Fire(_) => assert!(r.restarts > 0, "{r:?}"),
         }
         // a test that holds at the point a third of the way along the run
         let k = free.asked.len() / 3;
@@ -503,7 +504,7 @@ fn objective_test_stops_at_the_first_point_it_holds() {
 #[test]
 fn gradient_tolerance_in_rms() {
     let quad = Quadratic::new(10, 50.0, 1.0);
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = quad.objective(vec![0.0; 10]);
         let stop = StopCriteria {
             grad_tol: 1e-4,
@@ -550,7 +551,7 @@ fn stalled_when_the_value_stops_changing() {
 
 #[test]
 fn max_iterations_and_max_evaluations() {
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = Flat::new(rosenbrock_start(10), rosenbrock);
         let stop = StopCriteria {
             max_iterations: 5,
@@ -648,7 +649,7 @@ fn non_smooth_objective_is_not_reported_as_converged() {
             .for_each(|(gi, ei)| *gi = if r == 0.0 { 0.0 } else { ei / r });
         r
     };
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = Flat::new(vec![0.0; 3], cone);
         let r = method.minimize(&mut obj, &StopCriteria::default());
         assert!(
@@ -689,7 +690,7 @@ fn non_finite_start_and_non_finite_trial_points() {
         g[0] = 0.0;
         f64::NAN
     };
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = Flat::new(vec![1.0], nan_start);
         let r = method.minimize(&mut obj, &StopCriteria::default());
         assert_eq!(r.reason, StopReason::NonFinite, "{r:?}");
@@ -713,7 +714,7 @@ fn non_finite_start_and_non_finite_trial_points() {
         dt_start: 2.0,
         ..fire()
     };
-    for method in [Method::Lbfgs(p), Method::Fire(p_fire)] {
+    for method in [Algorithm::Lbfgs(p), Algorithm::Fire(p_fire)] {
         let mut obj = Flat::new(vec![3.0, 1.0], walled);
         let r = method.minimize(&mut obj, &StopCriteria::default());
         assert_eq!(r.reason, StopReason::GradientTolerance, "{method:?}: {r:?}");
@@ -738,7 +739,7 @@ fn flat_function_stops_where_it_starts() {
         g.iter_mut().zip(x).for_each(|(gi, xi)| *gi = 2.0 * xi * e);
         1.0 - e
     };
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let mut obj = Flat::new(vec![1.0, 2.0], constant);
         let r = method.minimize(&mut obj, &StopCriteria::default());
         assert_eq!(r.reason, StopReason::GradientTolerance, "{r:?}");
@@ -804,7 +805,7 @@ fn noisy_plateau_value_is_flat_gradient_is_not() {
 fn reruns_are_bit_identical() {
     let q_true = UnitQuaternion::from_euler_angles(0.4, 1.3, -2.2);
     let t_true = Vector3::new(-0.5, 0.25, 1.0);
-    for method in [Method::Lbfgs(lbfgs()), Method::Fire(fire())] {
+    for method in [Algorithm::Lbfgs(lbfgs()), Algorithm::Fire(fire())] {
         let run = || {
             let mut obj = Alignment::new(q_true, t_true);
             let r = method.minimize(&mut obj, &StopCriteria::default());

@@ -4,7 +4,7 @@
 use superjam::energy::force_balance;
 use superjam::geometry::{Shape, ShapeSpec};
 use superjam::io::{Cache, Packing};
-use superjam::minimize::{FireParams, Method, StopReason};
+use superjam::minimize::{Algorithm, FireParams, StopReason};
 use superjam::pipeline::packing_cache::{cache_key, pack_cached};
 use superjam::protocol::compress::jam;
 use superjam::protocol::init::random_dilute;
@@ -146,7 +146,7 @@ fn packings_are_deterministic_across_thread_counts() {
                     random_dilute(&shape, r.n, r.params.compression.phi_init, r.seed).unwrap();
                 s.parallel_min_pairs = Some(0);
                 let j = jam(s, &r.params, |_| {}).unwrap();
-                (j.phi.to_bits(), j.system.centers, j.system.orient)
+                (j.phi.to_bits(), j.system.centers, j.system.orientations)
             })
         };
         let (a, b) = (forced(1), forced(2));
@@ -270,7 +270,7 @@ fn an_unresolved_minimisation_names_the_minimisers_that_ran() {
     dense.rescale_box(l).unwrap();
     for (main, second, name) in [
         (
-            Method::Fire(FireParams::default()),
+            Algorithm::Fire(FireParams::default()),
             r.params.minimisers.minimizer,
             "FIRE",
         ),
@@ -297,6 +297,29 @@ fn an_unresolved_minimisation_names_the_minimisers_that_ran() {
         );
         assert!(err.to_string().contains(tried.as_str()), "{err}");
     }
+}
+
+/// The cusp-limited verdict keeps refusing cube states that are not jammed: an overcompressed
+/// p = 4 state whose minimisation is cut off after 5 iterations a round (its energy still
+/// falling) stays unresolved, and the same state decompressed to φ = 0.45 relaxes to unjammed.
+#[test]
+fn the_cusp_limited_verdict_refuses_falling_and_unjammed_cube_states() {
+    let shape = Shape::new(4.0, [1.0, 1.0, 1.0]).unwrap();
+    let r = req(shape.spec(), 64, 5);
+    assert!(r.params.criterion.cusp_limited, "on by default");
+    let mut dense = random_dilute(&shape, 64, 0.3, 5).unwrap();
+    let l = dense.pbc.length();
+    dense.rescale_box(l * (0.3f64 / 0.85).cbrt()).unwrap();
+    let minimisers = Minimisers {
+        max_iterations: 5,
+        ..r.params.minimisers
+    };
+    let err = relax(&mut dense.clone(), &minimisers, &r.params.criterion, None).unwrap_err();
+    assert!(matches!(err, ProtocolError::Unresolved { .. }), "{err}");
+    let mut loose = dense.clone();
+    loose.rescale_box(l * (0.3f64 / 0.45).cbrt()).unwrap();
+    let v = relax(&mut loose, &r.params.minimisers, &r.params.criterion, None).unwrap();
+    assert!(!v.jammed && !v.cusp_limited, "{v:?}");
 }
 
 /// With `walk_predictor` each Δφ step of the walk to onset starts from the extrapolation of the
@@ -428,11 +451,11 @@ fn towards_interpolates_between_two_packings() {
     let a = random_dilute(&shape, 16, 0.1, 3).unwrap();
     let mut b = a.clone();
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);
-    for (c, q) in b.centers.iter_mut().zip(b.orient.iter_mut()) {
+    for (c, q) in b.centers.iter_mut().zip(b.orientations.iter_mut()) {
         *c += Vector3::new(0.01, -0.02, 0.03);
         *q = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.2)) * *q;
     }
-    b.orient[0] = random_orientation(&mut rng);
+    b.orientations[0] = random_orientation(&mut rng);
     let l = a.pbc.length();
     let tol = 64.0 * f64::EPSILON * l;
     let at = |t: f64| a.towards(&b, t).unwrap();
@@ -444,7 +467,7 @@ fn towards_interpolates_between_two_packings() {
                 "end {k}, particle {i}"
             );
             assert!(
-                s.orient[i].angle_to(&e.orient[i]) < 1e-12,
+                s.orientations[i].angle_to(&e.orientations[i]) < 1e-12,
                 "end {k}, particle {i}"
             );
         }
@@ -453,7 +476,7 @@ fn towards_interpolates_between_two_packings() {
     for i in 1..16 {
         let mid = (a.centers[i] + b.centers[i]) * 0.5;
         assert!((m.centers[i] - mid).norm() < tol);
-        assert!((m.orient[i].angle_to(&a.orient[i]) - 0.1).abs() < 1e-12);
+        assert!((m.orientations[i].angle_to(&a.orientations[i]) - 0.1).abs() < 1e-12);
     }
     // a particle that crossed the box between the two keeps a's image
     let mut c = b.clone();

@@ -61,8 +61,8 @@ pub(crate) fn warm_start_of(sys: &System, c: &PairContact) -> crate::contact::Wa
 /// Poses of the two particles of `c` in `sys`, j at its interacting image.
 fn pair_poses(sys: &System, c: &PairContact) -> (Pose, Pose) {
     let (i, j) = (c.pair.i as usize, c.pair.j as usize);
-    let pi = Pose::new(sys.centers[i], sys.orient[i]);
-    let pj = Pose::new(sys.centers[i] - c.r, sys.orient[j]);
+    let pi = Pose::new(sys.centers[i], sys.orientations[i]);
+    let pj = Pose::new(sys.centers[i] - c.r, sys.orientations[j]);
     (pi, pj)
 }
 

@@ -648,10 +648,10 @@ pub fn network_energy(
             let d = &dir[i * k..(i + 1) * k];
             let c = sys.centers[i] + delta * Vector3::new(d[0], d[1], d[2]);
             if k == 3 {
-                return Pose::new(c, sys.orient[i]);
+                return Pose::new(c, sys.orientations[i]);
             }
             let th = Vector3::new(d[3], d[4], d[5]) * (delta / sys.rot_length);
-            let mut q = UnitQuaternion::from_scaled_axis(th) * sys.orient[i];
+            let mut q = UnitQuaternion::from_scaled_axis(th) * sys.orientations[i];
             q.renormalize();
             Pose::new(c, q)
         })

@@ -21,5 +21,5 @@ pub fn packing_order_and_neighbors(
             .iter()
             .map(|c| (c.pair.i as usize, c.pair.j as usize)),
     );
-    Ok((order(&sys.shape, &sys.orient, &nb), nb))
+    Ok((order(&sys.shape, &sys.orientations, &nb), nb))
 }

@@ -261,7 +261,7 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
             .iter()
             .map(|c| (c.pair.i as usize, c.pair.j as usize)),
     );
-    let ord = order(&shape, &full.orient, &nbrs);
+    let ord = order(&shape, &full.orientations, &nbrs);
     let local: Vec<LocalRow> = (0..n)
         .map(|i| LocalRow {
             particle: i,
@@ -274,7 +274,7 @@ pub fn analyze(packing: &Packing, opts: &AnalyzeOptions) -> Result<Analysis, Ana
         .collect();
 
     // curvature at the N_c contacts
-    let curv = contact_curvatures(&shape, &state.sub.orient, &state.sub_contacts);
+    let curv = contact_curvatures(&shape, &state.sub.orientations, &state.sub_contacts);
     let curvature = Stats::of(curv.iter().flat_map(|c| [c.k_i, c.k_j]));
     let contacts: Vec<ContactRow> = curv
         .iter()

@@ -165,7 +165,7 @@ impl State {
             full.shape,
             full.pbc,
             sub_index.iter().map(|&i| full.centers[i]).collect(),
-            sub_index.iter().map(|&i| full.orient[i]).collect(),
+            sub_index.iter().map(|&i| full.orientations[i]).collect(),
         );
         sub.rot_length = full.rot_length;
         let sub_contacts = sub.contacts()?;
@@ -176,7 +176,7 @@ impl State {
                 net.n_contacts
             )));
         }
-        let basis = TangentBasis::new(&sub.shape, &sub.orient);
+        let basis = TangentBasis::new(&sub.shape, &sub.orientations);
         Ok(State {
             full,
             contacts,

@@ -6,7 +6,7 @@ use super::shape_cmd::ShapeSpecArgs;
 use super::{usage_bail, usage_ensure};
 use crate::energy::GaussNewtonParams;
 use crate::io::{write_gsd, write_lammps_data, write_ovito_xyz, Cache, Packing};
-use crate::minimize::{FireParams, Method};
+use crate::minimize::{Algorithm, FireParams};
 use crate::pipeline::packing_cache::pack_cached;
 use crate::protocol::compress::Progress;
 use crate::protocol::mc::McParams;
@@ -72,8 +72,8 @@ impl MinimizerArg {
     /// The flag's value for the protocol's default main minimiser.
     fn default_main() -> MinimizerArg {
         match Minimisers::default().minimizer {
-            Method::Lbfgs(_) => MinimizerArg::Lbfgs,
-            Method::Fire(_) => MinimizerArg::Fire,
+            Algorithm::Lbfgs(_) => MinimizerArg::Lbfgs,
+            Algorithm::Fire(_) => MinimizerArg::Fire,
         }
     }
 }
@@ -195,6 +195,11 @@ pub struct PackArgs {
     /// Not for spheres.
     #[arg(long, default_value_t = Criterion::default().stop_at_balance, action = clap::ArgAction::Set)]
     stop_at_balance: bool,
+    /// Judge a minimisation that meets neither --u-tol nor --force-balance in all its rounds by
+    /// the cusp-limited verdict (aligned faces of p > 1, whose torque balance double precision
+    /// cannot reach: docs/protocol.md) instead of failing.
+    #[arg(long, default_value_t = Criterion::default().cusp_limited, action = clap::ArgAction::Set)]
+    cusp_limited: bool,
     /// Start each --delta-phi step of the walk to onset from the extrapolation of the two
     /// packings before it, rather than from an affine compression of the last one. Default:
     /// true for p < 1, false otherwise (`walk_predictor_pays`).
@@ -415,6 +420,7 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
             u_tol: args.u_tol,
             force_balance_tol: args.force_balance,
             stop_at_balance: args.stop_at_balance,
+            cusp_limited: args.cusp_limited,
         },
         onset: Onset {
             search: args.search.into(),
@@ -423,12 +429,12 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
         },
         minimisers: Minimisers {
             minimizer: match args.minimizer {
-                MinimizerArg::Lbfgs => Method::Lbfgs(protocol_lbfgs(memory)),
-                MinimizerArg::Fire => Method::Fire(FireParams::default()),
+                MinimizerArg::Lbfgs => Algorithm::Lbfgs(protocol_lbfgs(memory)),
+                MinimizerArg::Fire => Algorithm::Fire(FireParams::default()),
             },
             confirm: match args.minimizer {
-                MinimizerArg::Lbfgs => Method::Fire(FireParams::default()),
-                MinimizerArg::Fire => Method::Lbfgs(protocol_lbfgs(memory)),
+                MinimizerArg::Lbfgs => Algorithm::Fire(FireParams::default()),
+                MinimizerArg::Fire => Algorithm::Lbfgs(protocol_lbfgs(memory)),
             },
             preconditioner: (args.precondition_shift > 0.0).then_some(GaussNewtonParams {
                 shift: args.precondition_shift,
@@ -542,7 +548,9 @@ pub fn run(args: PackArgs) -> Result<ExitCode> {
                     s.n_rattlers, s.u_per_particle, s.confirmed,
                     count("rejected_hypostatic", ("stalled hypostatic state rejected", "stalled hypostatic states rejected"))
                         + &count("branch_restarts", ("search restarted on a new branch", "searches restarted on a new branch"))
-                        + &count("fast_retreats", ("unresolved fast step retreated from", "unresolved fast steps retreated from")),
+                        + &count("fast_retreats", ("unresolved fast step retreated from", "unresolved fast steps retreated from"))
+                        + &count("cusp_verdicts", ("state judged by the cusp-limited verdict", "states judged by the cusp-limited verdict"))
+                        + if s.extra.get("decided_by").and_then(|v| v.as_str()) == Some("cusp_limited") { ", decided by the cusp-limited verdict" } else { "" },
                     s.wall_s, if cached { " (cached)" } else { "" }
                 );
                 if args.json {

@@ -183,6 +183,11 @@ pub enum ContactError {
     CoincidentCentres,
     #[error("the centres are not finite")]
     NonFinite,
+    #[error(
+        "the centres are so far apart (beyond 1e154) that their squared distance overflows; \
+         the pair is apart, but η cannot be computed"
+    )]
+    TooFarApart,
     #[error("method {0:?} does not apply to this pair")]
     NotApplicable(Method),
     #[error("contact solver did not converge ({method:?} and fallbacks, {iterations} iterations, final gap {gap:e})")]
@@ -429,6 +434,16 @@ pub fn contact_with(
     solve_in_order(&[method], shape_i, pose_i, shape_j, pose_j, settings, from)
 }
 
+/// Why a separation r has no finite norm: components that are not finite, or a distance whose
+/// square overflows.
+pub(crate) fn unrepresentable(r: &Vector3<f64>) -> ContactError {
+    if r.iter().all(|x| x.is_finite()) {
+        ContactError::TooFarApart
+    } else {
+        ContactError::NonFinite
+    }
+}
+
 fn solve_in_order(
     order: &[Method],
     shape_i: &Shape,
@@ -453,7 +468,7 @@ fn solve_in_order(
     let mut frame = PairFrame::new(shape_i, pose_i, shape_j, pose_j, anchors);
     let rn = frame.r_norm;
     if !rn.is_finite() {
-        return Err(ContactError::NonFinite);
+        return Err(unrepresentable(&(pose_i.center - pose_j.center)));
     }
     if rn <= 1e-14 * frame.scale {
         return Err(ContactError::CoincidentCentres);

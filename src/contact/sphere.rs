@@ -38,7 +38,7 @@ pub(crate) fn solve_lab(
     let r = ci - cj;
     let d = r.norm();
     if !d.is_finite() {
-        return Err(ContactError::NonFinite);
+        return Err(super::unrepresentable(&r));
     }
     if d <= 1e-14 * (ri + rj) {
         return Err(ContactError::CoincidentCentres);

@@ -342,7 +342,7 @@ mod tests {
         // but (L Lᵀ)⁻¹ is still symmetric positive definite, as L-BFGS needs of its H₀
         let mut sys = star();
         sys.centers.swap(0, 2);
-        sys.orient.swap(0, 2);
+        sys.orientations.swap(0, 2);
         sys.energy_grad(&mut [0.0; 18]).unwrap();
         let gn = GaussNewton::new(&sys, sys.last_contacts(), 0.1).unwrap();
         let u: Vec<f64> = (0..18).map(|i| (i as f64 * 1.3).cos()).collect();

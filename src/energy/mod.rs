@@ -8,6 +8,6 @@ pub mod pair;
 pub mod system;
 
 pub use gauss_newton::{GaussNewton, GaussNewtonParams};
-pub use network::{force_balance, network, Network};
+pub use network::{aligned_faces, force_balance, network, translational_balance, Network};
 pub use pair::{interaction, Interaction};
 pub use system::{Counters, PairContact, System};

@@ -4,6 +4,7 @@
 //! measure ⟨|Σ_j f_ij|⟩ / ⟨|f_ij|⟩ of Protocol 1.
 
 use super::system::PairContact;
+use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
 /// Minimum number of contacts of a non-rattler (the paper's rule, d + 1 in 3D).
@@ -73,6 +74,18 @@ pub fn network(n: usize, dof: usize, contacts: &[PairContact]) -> Network {
 /// have contacts (translational part, and the torque divided by ℓ when rotations count), over the
 /// mean contact force. `grad` is the energy gradient with `k` coordinates per particle.
 pub fn force_balance(grad: &[f64], k: usize, contacts: &[PairContact]) -> f64 {
+    mean_net(grad, k, k, contacts)
+}
+
+/// The paper's force balance as written (section 2.2): ⟨|Σ_j f_ij|⟩ / ⟨|f_ij|⟩ over the net
+/// forces alone, torques left out. Equal to [`force_balance`] for spheres.
+pub fn translational_balance(grad: &[f64], k: usize, contacts: &[PairContact]) -> f64 {
+    mean_net(grad, k, 3, contacts)
+}
+
+/// Mean norm of the first `parts` of each particle's `k` gradient coordinates over the
+/// particles with contacts, over the mean contact force.
+fn mean_net(grad: &[f64], k: usize, parts: usize, contacts: &[PairContact]) -> f64 {
     if contacts.is_empty() {
         return 0.0;
     }
@@ -85,7 +98,7 @@ pub fn force_balance(grad: &[f64], k: usize, contacts: &[PairContact]) -> f64 {
     let (mut net, mut m) = (0.0, 0usize);
     for (i, g) in grad.chunks_exact(k).enumerate() {
         if touched[i] {
-            net += g.iter().map(|x| x * x).sum::<f64>().sqrt();
+            net += g[..parts].iter().map(|x| x * x).sum::<f64>().sqrt();
             m += 1;
         }
     }
@@ -95,4 +108,25 @@ pub fn force_balance(grad: &[f64], k: usize, contacts: &[PairContact]) -> f64 {
         .sum::<f64>()
         / contacts.len() as f64;
     (net / m as f64) / mean_f
+}
+
+/// Contacts whose two faces are aligned: the body axes of i and j nearest the contact normal are
+/// parallel to within `tilt` radians. Aligned faces of superellipsoids with p > 1 make the pair
+/// energy a cusp |θ|^q in their relative tilt θ, q = 2p/(2p − 1) < 2 (docs/physics.md), and a
+/// minimiser drives θ there to rounding; two random orientations are aligned to 1e-6 rad with
+/// probability ~1e-12.
+pub fn aligned_faces(orient: &[UnitQuaternion<f64>], contacts: &[PairContact], tilt: f64) -> usize {
+    let face = |q: &UnitQuaternion<f64>, n: &Vector3<f64>| {
+        let body = q.inverse_transform_vector(n);
+        let k = body.iamax();
+        q.transform_vector(&Vector3::ith(k, 1.0))
+    };
+    contacts
+        .iter()
+        .filter(|c| {
+            let (i, j) = (c.pair.i as usize, c.pair.j as usize);
+            let (a, b) = (face(&orient[i], &c.normal), face(&orient[j], &c.normal));
+            a.cross(&b).norm() < tilt
+        })
+        .count()
 }

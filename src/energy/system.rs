@@ -60,7 +60,7 @@ pub struct System {
     pub shape: Shape,
     pub pbc: PeriodicBox,
     pub centers: Vec<Vector3<f64>>,
-    pub orient: Vec<UnitQuaternion<f64>>,
+    pub orientations: Vec<UnitQuaternion<f64>>,
     pub settings: SolverSettings,
     /// Length ℓ scaling rotation vectors (ξ = ℓθ); default: the smallest semi-axis (the paper's a).
     pub rot_length: f64,
@@ -104,7 +104,7 @@ const PARALLEL_MIN_PAIRS: usize = 4 * CHUNK;
 struct Odometer {
     units: Vec<u64>,
     centers: Vec<Vector3<f64>>,
-    orient: Vec<UnitQuaternion<f64>>,
+    orientations: Vec<UnitQuaternion<f64>>,
 }
 
 impl Odometer {
@@ -119,8 +119,8 @@ impl Odometer {
         self.units.resize(centers.len(), 0);
         self.centers.clear();
         self.centers.extend_from_slice(centers);
-        self.orient.clear();
-        self.orient.extend_from_slice(orient);
+        self.orientations.clear();
+        self.orientations.extend_from_slice(orient);
     }
 
     /// Adds each particle's move since the last call; false if a reading passed `LIMIT` (or the
@@ -137,7 +137,9 @@ impl Odometer {
         let mut ok = true;
         for k in 0..centers.len() {
             let d = (centers[k] - self.centers[k]).norm()
-                + radius * std::f64::consts::PI * quaternion_distance(&orient[k], &self.orient[k]);
+                + radius
+                    * std::f64::consts::PI
+                    * quaternion_distance(&orient[k], &self.orientations[k]);
             if d != 0.0 {
                 // rounded up, one unit more for the rounding of d itself; a non-finite move
                 // saturates, and the reset then tests every pair
@@ -151,7 +153,7 @@ impl Odometer {
             }
         }
         self.centers.copy_from_slice(centers);
-        self.orient.copy_from_slice(orient);
+        self.orientations.copy_from_slice(orient);
         ok
     }
 
@@ -186,7 +188,7 @@ impl System {
             shape,
             pbc,
             centers,
-            orient,
+            orientations: orient,
             settings: SolverSettings::default(),
             rot_length: a,
             counters: Counters::default(),
@@ -227,9 +229,9 @@ impl System {
                 let theta = Vector3::new(d[3], d[4], d[5]) / self.rot_length;
                 // renormalised: products of unit quaternions drift off the unit sphere by
                 // rounding, and a non-orthonormal rotation breaks the contact certificate
-                let mut q = UnitQuaternion::from_scaled_axis(theta) * self.orient[i];
+                let mut q = UnitQuaternion::from_scaled_axis(theta) * self.orientations[i];
                 q.renormalize();
-                self.orient[i] = q;
+                self.orientations[i] = q;
             }
         }
     }
@@ -257,10 +259,10 @@ impl System {
             *c = (ua + d * t) * length;
         }
         if self.coords_per_particle() == 6 {
-            for (k, q) in out.orient.iter_mut().enumerate() {
-                let rel = other.orient[k] * self.orient[k].inverse();
+            for (k, q) in out.orientations.iter_mut().enumerate() {
+                let rel = other.orientations[k] * self.orientations[k].inverse();
                 let mut r =
-                    UnitQuaternion::from_scaled_axis(rel.scaled_axis() * t) * self.orient[k];
+                    UnitQuaternion::from_scaled_axis(rel.scaled_axis() * t) * self.orientations[k];
                 r.renormalize();
                 *q = r;
             }
@@ -281,13 +283,16 @@ impl System {
     fn ensure_list(&mut self) {
         let stale = match &self.list {
             None => true,
-            Some(l) => l.needs_rebuild(&self.pbc, &self.centers, &self.orient),
+            Some(l) => l.needs_rebuild(&self.pbc, &self.centers, &self.orientations),
         };
         if !stale {
             // spheres prove no pair apart (their bounding spheres are exact), so their odometers
             // stay at zero and their limits at "test"
             let radius = self.shape.bounding_radius();
-            if self.shape.is_sphere() || self.odometer.advance(&self.centers, &self.orient, radius)
+            if self.shape.is_sphere()
+                || self
+                    .odometer
+                    .advance(&self.centers, &self.orientations, radius)
             {
                 return;
             }
@@ -298,7 +303,7 @@ impl System {
             &self.shape,
             &self.pbc,
             &self.centers,
-            &self.orient,
+            &self.orientations,
             self.skin,
         );
         // carry warm starts over by pair identity (both lists sorted)
@@ -320,7 +325,7 @@ impl System {
         self.warm = warm;
         self.apart.clear();
         self.apart.resize(new.pairs.len(), 0);
-        self.odometer.reset(&self.centers, &self.orient);
+        self.odometer.reset(&self.centers, &self.orientations);
         self.list = Some(new);
         self.counters.rebuilds += 1;
     }
@@ -342,7 +347,7 @@ impl System {
             self.poses.extend(
                 self.centers
                     .iter()
-                    .zip(&self.orient)
+                    .zip(&self.orientations)
                     .map(|(c, q)| Pose::new(*c, *q)),
             );
         }
@@ -654,7 +659,7 @@ mod tests {
                 .collect();
             s.retract(&d);
         }
-        for q in &s.orient {
+        for q in &s.orientations {
             assert!((q.quaternion().norm() - 1.0).abs() < 4.0 * f64::EPSILON);
         }
     }
@@ -674,13 +679,13 @@ mod tests {
             let k = s.coords_per_particle();
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
             let mut skips = 0;
-            let mut saved = (s.centers.clone(), s.orient.clone());
+            let mut saved = (s.centers.clone(), s.orientations.clone());
             for step in 0..60 {
                 if step == 30 {
                     s.rescale_box(0.995 * s.pbc.length()).unwrap();
                 }
                 if step % 10 == 5 {
-                    (s.centers, s.orient) = saved.clone();
+                    (s.centers, s.orientations) = saved.clone();
                 } else {
                     let d: Vec<f64> = (0..k * s.n())
                         .map(|_| 2e-3 * (rng.random::<f64>() - 0.5))
@@ -688,12 +693,13 @@ mod tests {
                     s.retract(&d);
                 }
                 if step % 10 == 0 {
-                    saved = (s.centers.clone(), s.orient.clone());
+                    saved = (s.centers.clone(), s.orientations.clone());
                 }
                 let before = s.counters.apart_skips;
                 let u = s.energy().unwrap();
                 skips += s.counters.apart_skips - before;
-                let mut fresh = System::new(s.shape, s.pbc, s.centers.clone(), s.orient.clone());
+                let mut fresh =
+                    System::new(s.shape, s.pbc, s.centers.clone(), s.orientations.clone());
                 let u_fresh = fresh.energy().unwrap();
                 let pairs = |sys: &System| {
                     let mut v: Vec<_> = sys.last_contacts().iter().map(|c| c.pair).collect();

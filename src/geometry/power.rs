@@ -71,7 +71,7 @@ impl Power {
     /// (t^e, t^{e−1}, t^{e−2}) by products (and one square root) when e is an integer or
     /// half-integer ≥ 2, as a support Hessian needs them; `None` otherwise (the caller divides).
     #[inline(always)]
-    pub fn eval_down2(self, t: f64) -> Option<(f64, f64, f64)> {
+    pub fn eval_with_two_lower(self, t: f64) -> Option<(f64, f64, f64)> {
         let low = match self {
             Power::Int(n) if n >= 2 => small_powi(t, n - 2),
             Power::HalfInt(n) if n >= 2 => small_powi(t, n - 2) * t.sqrt(),
@@ -423,7 +423,7 @@ mod tests {
         for &e in &[2.0, 3.0, 6.0, 2.5, 3.5] {
             let pw = Power::new(e);
             for &t in &[0.0, 1e-8, 0.3, 1.0, 2.7] {
-                let (a, b, c) = pw.eval_down2(t).expect("integer or half-integer");
+                let (a, b, c) = pw.eval_with_two_lower(t).expect("integer or half-integer");
                 for (got, k) in [(a, 0.0), (b, 1.0), (c, 2.0)] {
                     let exact = if t == 0.0 && e - k > 0.0 {
                         0.0
@@ -437,8 +437,8 @@ mod tests {
                 }
             }
         }
-        assert!(Power::new(1.5).eval_down2(1.0).is_none());
-        assert!(Power::new(2.43).eval_down2(1.0).is_none());
+        assert!(Power::new(1.5).eval_with_two_lower(1.0).is_none());
+        assert!(Power::new(2.43).eval_with_two_lower(1.0).is_none());
     }
 
     #[test]

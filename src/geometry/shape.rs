@@ -22,6 +22,11 @@ pub const P_MAX: f64 = 4.0;
 /// aspect ratios to 20; the paper's 𝒜 ≤ 0.35 needs prolate w ≈ 7.3 and oblate w ≈ 0.22.
 pub const ASPECT_MAX: f64 = 20.0;
 
+/// Supported magnitudes of a semi-axis: volumes (up to 1e300) and the squared and fourth-power
+/// lengths inside the contact solvers stay within f64's range of about 1e±308.
+pub const AXIS_MIN: f64 = 1e-75;
+pub const AXIS_MAX: f64 = 1e75;
+
 /// Why a shape was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ShapeError {
@@ -31,6 +36,11 @@ pub enum ShapeError {
     POutOfRange { p: f64, min: f64, max: f64 },
     #[error("semi-axes {0:?} must be finite and positive")]
     BadAxes([f64; 3]),
+    #[error(
+        "semi-axes {axes:?} lie outside the supported magnitudes [{min:e}, {max:e}], where \
+         volumes and areas (cubes and squares of lengths) stay representable"
+    )]
+    AxisMagnitude { axes: [f64; 3], min: f64, max: f64 },
     #[error(
         "aspect ratio {ratio:.4} (longest/shortest semi-axis) exceeds the supported maximum {max}"
     )]
@@ -103,6 +113,13 @@ impl Shape {
         let (lo, hi) = axes
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        if lo < AXIS_MIN || hi > AXIS_MAX {
+            return Err(ShapeError::AxisMagnitude {
+                axes,
+                min: AXIS_MIN,
+                max: AXIS_MAX,
+            });
+        }
         let ratio = hi / lo;
         if ratio > ASPECT_MAX * (1.0 + 1e-12) {
             return Err(ShapeError::AspectOutOfRange {
@@ -209,6 +226,14 @@ impl Shape {
     /// Surface area, by tanh–sinh quadrature of the superquadric parametrisation (8 octants),
     /// refined until two levels agree to 1e-13 relative (accurate to better than 1e-10).
     pub fn surface_area(&self) -> f64 {
+        // far from unit size the quadrature runs on the shape rescaled by a power of two (exact
+        // in floating point), S(2^k x) = 4^k S(x), where its absolute floors are meaningful
+        let k = self.axes.max().log2().round();
+        if k.abs() > 16.0 {
+            let unit = Shape::new(self.p, (self.axes * (-k).exp2()).into())
+                .expect("a rescaled valid shape is valid");
+            return unit.surface_area() * (2.0 * k).exp2();
+        }
         super::area::surface_area(self)
     }
 
@@ -407,7 +432,7 @@ impl Shape {
         let q = self.pow_h.power().exponent();
         let m = self.axes.component_mul(n);
         // With N = Σ|m_k|^q = h^q: (|m_k|/h)^{q−1} = |m_k|^{q−1} h/N, (|m_k|/h)^{q−2} = |m_k|^{q−2} h²/N.
-        let exact = |k: usize| self.pow_h.power().eval_down2(m[k].abs());
+        let exact = |k: usize| self.pow_h.power().eval_with_two_lower(m[k].abs());
         let mut gm = Vector3::zeros();
         let mut dm = Vector3::zeros();
         let fpow;

@@ -22,7 +22,7 @@
 //! downhill nor uphill. FIRE reads only the gradient; the value is used by the stop criteria.
 
 use super::{
-    all_finite, dot, Minimizer, Monitor, Norm, Objective, Report, StopCriteria, StopReason,
+    all_finite, dot, Minimization, Minimizer, Monitor, Norm, Objective, StopCriteria, StopReason,
 };
 use serde::{Deserialize, Serialize};
 
@@ -125,7 +125,7 @@ impl FireParams {
 }
 
 impl Minimizer for FireParams {
-    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Report {
+    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Minimization {
         let n = obj.dim();
         let mut mon = Monitor::new(stop);
         let mut g = vec![0.0; n];

@@ -27,7 +27,7 @@
 //! retried once from steepest descent; if that fails too the run stops with
 //! [`StopReason::LineSearchFailed`].
 
-use super::{dot, Minimizer, Monitor, Norm, Objective, Report, StopCriteria, StopReason};
+use super::{dot, Minimization, Minimizer, Monitor, Norm, Objective, StopCriteria, StopReason};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -85,7 +85,7 @@ impl Default for LbfgsParams {
 }
 
 impl Minimizer for LbfgsParams {
-    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Report {
+    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Minimization {
         let n = obj.dim();
         let mut mon = Monitor::new(stop);
         let mut g = vec![0.0; n];

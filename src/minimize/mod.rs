@@ -4,8 +4,8 @@
 //! in those tangent coordinates.
 //!
 //! One entry for both: [`Minimizer::minimize`], implemented by [`LbfgsParams`], [`FireParams`]
-//! and the run-time choice [`Method`]. Every run stops on one of the [`StopCriteria`] and says
-//! which in its [`Report`]; a failure (a line search that finds no acceptable step, a non-finite
+//! and the run-time choice [`Algorithm`]. Every run stops on one of the [`StopCriteria`] and says
+//! which in its [`Minimization`]; a failure (a line search that finds no acceptable step, a non-finite
 //! value) is a [`StopReason`] like any other, never hidden behind a "converged" flag. On return
 //! the objective is left at the state whose value and gradient the report gives.
 //!
@@ -203,7 +203,7 @@ impl fmt::Display for StopReason {
 
 /// The outcome of one run. The objective is left at the state these numbers describe.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Report {
+pub struct Minimization {
     pub reason: StopReason,
     /// Value at the final state.
     pub value: f64,
@@ -219,7 +219,7 @@ pub struct Report {
     pub restarts: usize,
 }
 
-impl Report {
+impl Minimization {
     /// True if the run stopped on a value or gradient tolerance.
     pub fn converged(&self) -> bool {
         self.reason.is_converged()
@@ -228,39 +228,39 @@ impl Report {
 
 /// A minimiser: drives `obj` from its current state toward a minimum until `stop` says so.
 pub trait Minimizer {
-    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Report;
+    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Minimization;
 }
 
 /// A minimiser chosen at run time (configuration files, CLI).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Method {
+pub enum Algorithm {
     Lbfgs(LbfgsParams),
     Fire(FireParams),
 }
 
-impl Method {
+impl Algorithm {
     /// The method's name for messages: "L-BFGS" or "FIRE".
     pub fn label(&self) -> &'static str {
         match self {
-            Method::Lbfgs(_) => "L-BFGS",
-            Method::Fire(_) => "FIRE",
+            Algorithm::Lbfgs(_) => "L-BFGS",
+            Algorithm::Fire(_) => "FIRE",
         }
     }
 }
 
-impl Default for Method {
+impl Default for Algorithm {
     /// L-BFGS, the paper's minimiser for Protocol 1.
     fn default() -> Self {
-        Method::Lbfgs(LbfgsParams::default())
+        Algorithm::Lbfgs(LbfgsParams::default())
     }
 }
 
-impl Minimizer for Method {
-    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Report {
+impl Minimizer for Algorithm {
+    fn minimize<O: Objective>(&self, obj: &mut O, stop: &StopCriteria) -> Minimization {
         match self {
-            Method::Lbfgs(p) => p.minimize(obj, stop),
-            Method::Fire(p) => p.minimize(obj, stop),
+            Algorithm::Lbfgs(p) => p.minimize(obj, stop),
+            Algorithm::Fire(p) => p.minimize(obj, stop),
         }
     }
 }
@@ -296,7 +296,7 @@ impl<'a> Monitor<'a> {
 
     /// Evaluates the start point and applies the stop criteria there: `Err` is the report of a
     /// run that ends before its first iteration (non-finite start, or already converged).
-    fn start<O: Objective>(&mut self, obj: &mut O, grad: &mut [f64]) -> Result<f64, Report> {
+    fn start<O: Objective>(&mut self, obj: &mut O, grad: &mut [f64]) -> Result<f64, Minimization> {
         let f = self.evaluate(obj, grad);
         if !all_finite(f, grad) {
             return Err(self.report(StopReason::NonFinite, f, grad));
@@ -363,8 +363,8 @@ impl<'a> Monitor<'a> {
         })
     }
 
-    fn report(&self, reason: StopReason, value: f64, grad: &[f64]) -> Report {
-        Report {
+    fn report(&self, reason: StopReason, value: f64, grad: &[f64]) -> Minimization {
+        Minimization {
             reason,
             value,
             grad_max_abs: Norm::MaxAbs.of(grad),
@@ -459,9 +459,9 @@ mod tests {
 
     #[test]
     fn serde_round_trip() {
-        let m = Method::Fire(FireParams::default());
+        let m = Algorithm::Fire(FireParams::default());
         let json = serde_json::to_string(&m).unwrap();
-        let back: Method = serde_json::from_str(&json).unwrap();
+        let back: Algorithm = serde_json::from_str(&json).unwrap();
         assert_eq!(m, back);
         let s = StopCriteria::default();
         let back: StopCriteria = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();

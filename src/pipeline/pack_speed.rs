@@ -8,6 +8,7 @@
 use super::catalogue::Entry;
 use crate::geometry::order::global_order;
 use crate::protocol::params::JamParams;
+use crate::protocol::policy::CUSP_BALANCE_FACTOR;
 use crate::protocol::relax::ProtocolError;
 use crate::protocol::run::{pack, PackError, PackRequest};
 use anyhow::{anyhow, Context, Result};
@@ -248,8 +249,9 @@ pub fn summary(rows: &[SpeedRow]) -> Option<(f64, f64, usize)> {
 }
 
 /// Draws the failure chart of a set (issue 28's): (a) the fraction of packings that finished
-/// against p, one line per N; (b) the force balance of each packing, finished (dots) or where
-/// an unresolved minimisation stopped (crosses), against p, with the threshold Δ. Rows of this
+/// against p, one line per N; (b) the force balance of each packing, finished below Δ (dots) or
+/// by the cusp-limited verdict between Δ and its bound (open circles), or where an unresolved
+/// minimisation stopped (crosses), against p. Rows of this
 /// engine version only. Writes `<dir>/<stem>.png` and `.svg`.
 pub fn chart_failures(rows: &[SpeedRow], dir: &Path, stem: &str) -> Result<(PathBuf, PathBuf)> {
     let rows: Vec<&SpeedRow> = rows
@@ -339,7 +341,10 @@ impl crate::plot::Figure for FailureChart<'_> {
         let lo = balances.iter().copied().fold(0.1 * delta, f64::min) / 2.0;
         let hi = balances.iter().copied().fold(10.0 * delta, f64::max) * 2.0;
         let mut b = ChartBuilder::on(&right)
-            .caption("(b) force balance: finished ● / stopped ✕", text(20))
+            .caption(
+                "(b) force balance: by Δ ● / cusp-limited ○ / stopped ✕",
+                text(20),
+            )
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(70)
@@ -359,6 +364,16 @@ impl crate::plot::Figure for FailureChart<'_> {
         .map_err(err)?
         .label(format!("Δ = {delta:e}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        let bound = CUSP_BALANCE_FACTOR * delta;
+        b.draw_series(DashedLineSeries::new(
+            vec![(x.start, bound), (x.end, bound)],
+            6,
+            4,
+            BLACK.stroke_width(1),
+        ))
+        .map_err(err)?
+        .label(format!("cusp-limited bound {CUSP_BALANCE_FACTOR}Δ"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
         for (k, &n) in ns.iter().enumerate() {
             let col = color(k);
             // the seeds of one p side by side, so that their points do not hide each other
@@ -368,11 +383,14 @@ impl crate::plot::Figure for FailureChart<'_> {
                     .iter()
                     .filter(move |r| r.n == n && r.force_balance > 0.0)
             };
-            b.draw_series(
-                of_n()
-                    .filter(|r| r.error.is_empty())
-                    .map(|r| Circle::new((at(r), r.force_balance), 5, col.filled())),
-            )
+            b.draw_series(of_n().filter(|r| r.error.is_empty()).map(|r| {
+                let style = if r.force_balance < delta {
+                    col.filled()
+                } else {
+                    col.stroke_width(2)
+                };
+                Circle::new((at(r), r.force_balance), 5, style)
+            }))
             .map_err(err)?;
             b.draw_series(
                 of_n()

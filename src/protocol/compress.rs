@@ -18,11 +18,12 @@
 use super::objective::EnergyObjective;
 use super::params::{Criterion, JamParams};
 use super::policy::{
-    aim, bracket_closed, descends, one_step_apart, onset_network_by_count, restarts, rigid_by_count,
+    aim, bracket_closed, descends, one_step_apart, onset_network_by_count, restarts,
+    rigid_by_count, ALIGNED_TILT, CUSP_BALANCE_FACTOR,
 };
 use super::relax::{relax, ProtocolError, Relaxation};
 use super::search::Bracket;
-use crate::energy::{force_balance, network, Network, System};
+use crate::energy::{aligned_faces, force_balance, network, Network, System};
 use crate::minimize::{Minimizer, StopCriteria};
 use serde::Serialize;
 
@@ -84,6 +85,33 @@ pub struct Jammed {
     /// The onset search ended early on a minimisation that neither minimiser resolved; the
     /// packing is the certified one closest to onset met before.
     pub unresolved_onset: bool,
+    /// Minimisations judged jammed by the cusp-limited verdict on the way.
+    pub cusp_verdicts: usize,
+    /// The test the reported packing passes.
+    pub decided_by: Decision,
+}
+
+/// Which jammed criterion a packing passes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// The paper's: force balance below Δ.
+    Balance,
+    /// The cusp-limited verdict (`policy::cusp_limited`): balance within a factor of Δ, held
+    /// there by aligned faces.
+    CuspLimited,
+    /// Neither (the packing is not confirmed).
+    None,
+}
+
+impl Decision {
+    pub fn label(self) -> &'static str {
+        match self {
+            Decision::Balance => "balance",
+            Decision::CuspLimited => "cusp_limited",
+            Decision::None => "none",
+        }
+    }
 }
 
 /// Exceptional events of the run, reported with the packing.
@@ -93,6 +121,7 @@ struct Events {
     branch_restarts: usize,
     fast_retreats: usize,
     unresolved_onset: bool,
+    cusp_verdicts: usize,
 }
 
 /// Where the compression stands (module docs). The search phases own the bracket.
@@ -244,6 +273,8 @@ impl Run<'_> {
             _ => None,
         };
         let mut relaxed = relax(&mut self.system, &p.minimisers, &criterion, overshoot)?;
+        refuse_self_image(&self.system)?;
+        self.events.cusp_verdicts += relaxed.cusp_limited as usize;
         let dof = self.system.shape.dof();
         let mut net = None;
         // the overshoot verdict is balanced to its looser threshold only: the count certifies
@@ -465,14 +496,29 @@ impl Run<'_> {
             u1 >= u0 * (1.0 - params.minimisers.confirm_tol) && u1 / n > params.onset.onset_u_tol;
         let net = network(system.n(), system.shape.dof(), contacts);
         let pressure = System::pressure(contacts, system.pbc.volume());
+        let balance = force_balance(&grad, k, contacts);
+        let delta = params.criterion.force_balance_tol;
+        // the conditions of the cusp-limited verdict that one state shows (its energy was
+        // stationary over the rounds that judged it)
+        let decided_by = if balance < delta {
+            Decision::Balance
+        } else if params.criterion.cusp_limited
+            && system.shape.p() > 1.0
+            && balance < CUSP_BALANCE_FACTOR * delta
+            && aligned_faces(&system.orientations, contacts, ALIGNED_TILT) > 0
+        {
+            Decision::CuspLimited
+        } else {
+            Decision::None
+        };
         Ok(Jammed {
             at_u_tol,
             phi: system.phi(),
             u_per_particle: u0 / n,
             pressure,
-            force_balance: force_balance(&grad, k, contacts),
+            force_balance: balance,
             network: net,
-            confirmed,
+            confirmed: confirmed && decided_by != Decision::None,
             steps,
             energy_evaluations: system.counters.evaluations - start_evaluations
                 + confirm_evaluations,
@@ -481,9 +527,27 @@ impl Run<'_> {
             branch_restarts: events.branch_restarts,
             fast_retreats: events.fast_retreats,
             unresolved_onset: events.unresolved_onset,
+            cusp_verdicts: events.cusp_verdicts,
+            decided_by,
             system,
         })
     }
+}
+
+/// A particle in contact with its own periodic image is not a packing of N particles (and
+/// `analyze` refuses it): the error names the N at which the box stays wider than a particle.
+fn refuse_self_image(system: &System) -> Result<(), ProtocolError> {
+    let Some(c) = system.last_contacts().iter().find(|c| c.pair.i == c.pair.j) else {
+        return Ok(());
+    };
+    let diameter = 2.0 * system.shape.bounding_radius();
+    Err(ProtocolError::SelfImage {
+        phi: system.phi(),
+        particle: c.pair.i as usize,
+        length: system.pbc.length(),
+        diameter,
+        n_min: (diameter.powi(3) / system.shape.volume()).ceil() as usize,
+    })
 }
 
 /// Sets the box so that the packing fraction is `phi`, scaling the centres affinely.

@@ -111,11 +111,14 @@ impl Objective for EnergyObjective<'_> {
         self.system.n() * self.system.coords_per_particle()
     }
     fn state(&self) -> Self::State {
-        (self.system.centers.clone(), self.system.orient.clone())
+        (
+            self.system.centers.clone(),
+            self.system.orientations.clone(),
+        )
     }
     fn set_state(&mut self, s: &Self::State) {
         self.system.centers.clone_from(&s.0);
-        self.system.orient.clone_from(&s.1);
+        self.system.orientations.clone_from(&s.1);
     }
     fn retract(&mut self, delta: &[f64]) {
         self.system.retract(delta);

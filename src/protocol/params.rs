@@ -11,7 +11,7 @@ use super::objective::BalanceTest;
 use super::search::SearchMethod;
 use crate::energy::GaussNewtonParams;
 use crate::geometry::Shape;
-use crate::minimize::{FireParams, LbfgsParams, Method};
+use crate::minimize::{Algorithm, FireParams, LbfgsParams};
 use serde::{Deserialize, Serialize};
 
 /// Everything the compression to jamming takes.
@@ -61,6 +61,12 @@ pub struct Criterion {
     /// instead of at the gradient tolerance that bounds it. Not for spheres. Default true.
     #[serde(default)]
     pub stop_at_balance: bool,
+    /// A minimisation that meets neither U_tol nor Δ in all its rounds is judged by the
+    /// cusp-limited verdict (`policy::cusp_limited`: aligned faces of p > 1, whose torque
+    /// balance double precision cannot reach) instead of failing. Default true; files written
+    /// before it existed read as false, which was their behaviour.
+    #[serde(default)]
+    pub cusp_limited: bool,
 }
 
 /// The search for onset once it is bracketed, and the descent beyond the paper's packing.
@@ -82,9 +88,9 @@ pub struct Onset {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Minimisers {
     /// Main minimiser. Default L-BFGS (paper) with [`PROTOCOL_LBFGS_MEMORY`] pairs.
-    pub minimizer: Method,
+    pub minimizer: Algorithm,
     /// Takes over when the main one stalls, and confirms the final minimum. Default FIRE.
-    pub confirm: Method,
+    pub confirm: Algorithm,
     /// L-BFGS's initial inverse Hessian: the Gauss–Newton Hessian of the current contacts, or
     /// `None` for the plain γI. Default on. Never used for spheres.
     #[serde(default)]
@@ -128,6 +134,7 @@ impl Default for Criterion {
             u_tol: 1e-10,
             force_balance_tol: 1e-4,
             stop_at_balance: true,
+            cusp_limited: true,
         }
     }
 }
@@ -145,8 +152,8 @@ impl Default for Onset {
 impl Default for Minimisers {
     fn default() -> Self {
         Minimisers {
-            minimizer: Method::Lbfgs(protocol_lbfgs(PROTOCOL_LBFGS_MEMORY)),
-            confirm: Method::Fire(FireParams::default()),
+            minimizer: Algorithm::Lbfgs(protocol_lbfgs(PROTOCOL_LBFGS_MEMORY)),
+            confirm: Algorithm::Fire(FireParams::default()),
             preconditioner: Some(GaussNewtonParams::default()),
             max_iterations: 20_000,
             confirm_tol: 1e-3,
@@ -160,8 +167,8 @@ impl JamParams {
     pub fn for_shape(shape: &Shape) -> JamParams {
         let memory = protocol_lbfgs_memory(shape);
         let d = JamParams::default();
-        let with_memory = |m: Method| match m {
-            Method::Lbfgs(l) => Method::Lbfgs(LbfgsParams { memory, ..l }),
+        let with_memory = |m: Algorithm| match m {
+            Algorithm::Lbfgs(l) => Algorithm::Lbfgs(LbfgsParams { memory, ..l }),
             other => other,
         };
         JamParams {
@@ -252,7 +259,7 @@ mod tests {
         ] {
             assert!(obj.contains_key(key), "{key} missing from {v}");
         }
-        assert_eq!(obj.len(), 17, "{v}");
+        assert_eq!(obj.len(), 18, "{v}");
         let back: JamParams = serde_json::from_value(v).unwrap();
         assert_eq!(back, p);
     }
@@ -261,8 +268,8 @@ mod tests {
     #[test]
     fn per_shape_defaults() {
         let memory = |p: &JamParams| match p.minimisers.minimizer {
-            Method::Lbfgs(l) => l.memory,
-            Method::Fire(_) => 0,
+            Algorithm::Lbfgs(l) => l.memory,
+            Algorithm::Fire(_) => 0,
         };
         let sphere = JamParams::for_shape(&Shape::new(1.0, [1.0; 3]).unwrap());
         let tips = JamParams::for_shape(&Shape::new(0.75, [1.0; 3]).unwrap());

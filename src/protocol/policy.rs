@@ -1,6 +1,7 @@
 //! The compression's policies: small decisions the phases of [`super::compress`] take, one
 //! function each. Why each exists, and what it was measured to do, is in `docs/protocol.md`.
 
+use super::params::Criterion;
 use super::search::s_target;
 use crate::energy::Network;
 
@@ -63,6 +64,41 @@ pub fn one_step_apart(a: f64, c: f64, step: f64) -> bool {
     ((c - a) - step).abs() < 1e-6 * step
 }
 
+/// Tilt below which two contacting faces count as aligned ([`crate::energy::aligned_faces`]).
+pub const ALIGNED_TILT: f64 = 1e-6;
+
+/// How far above Δ the force balance of a cusp-limited state may stay.
+pub const CUSP_BALANCE_FACTOR: f64 = 10.0;
+
+/// Largest relative drop of U over the second half of the rounds of a cusp-limited state.
+pub const CUSP_STATIONARY: f64 = 1e-4;
+
+/// Where a minimisation stood after all its rounds, for [`cusp_limited`].
+#[derive(Clone, Copy, Debug)]
+pub struct RoundsEnd {
+    pub u_per_particle: f64,
+    /// Relative drop of U over the later half of the rounds.
+    pub drop: f64,
+    pub balance: f64,
+    /// Contacts with aligned faces ([`ALIGNED_TILT`]).
+    pub aligned: usize,
+}
+
+/// The cusp-limited verdict, for a minimisation that met neither U_tol nor Δ in all its rounds:
+/// jammed if the shape has faces (p > 1), U/N stays above U_tol, the energy is stationary (it
+/// fell by less than [`CUSP_STATIONARY`] over the later half of the rounds, both minimisers
+/// having run), the balance is within [`CUSP_BALANCE_FACTOR`] of Δ, and some contacting faces are
+/// aligned, whose |θ|^q cusp (q = 2p/(2p − 1)) bounds the attainable torque balance in double
+/// precision. Each condition alone is met by some unjammed or stalled state; an unjammed state
+/// sheds its energy, a stalled one far from balance fails the balance bound.
+pub fn cusp_limited(p: f64, criterion: &Criterion, end: &RoundsEnd) -> bool {
+    p > 1.0
+        && end.u_per_particle > criterion.u_tol
+        && end.drop < CUSP_STATIONARY
+        && end.balance < CUSP_BALANCE_FACTOR * criterion.force_balance_tol
+        && end.aligned > 0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +151,29 @@ mod tests {
         assert!(!restarts(3e-10, 1e-10, MAX_RESTARTS));
         assert!(bracket_closed(1e-13, 0.7) && !bracket_closed(1e-11, 0.7));
         assert!(one_step_apart(0.700, 0.701, 1e-3) && !one_step_apart(0.69, 0.701, 1e-3));
+    }
+
+    /// The cusp-limited verdict needs every one of its conditions.
+    #[test]
+    fn cusp_limited_needs_faces_energy_stationarity_balance_and_alignment() {
+        let c = Criterion::default();
+        let ok = |p, u_per_particle, drop, balance, aligned| {
+            let end = RoundsEnd {
+                u_per_particle,
+                drop,
+                balance,
+                aligned,
+            };
+            cusp_limited(p, &c, &end)
+        };
+        assert!(ok(4.0, 1.5e-10, 1e-5, 4e-4, 12));
+        assert!(!ok(1.0, 1.5e-10, 1e-5, 4e-4, 12), "no faces at p = 1");
+        assert!(!ok(4.0, 0.5e-10, 1e-5, 4e-4, 12), "below U_tol: unjammed");
+        assert!(!ok(4.0, 1.5e-10, 1e-2, 4e-4, 12), "energy still falling");
+        assert!(!ok(4.0, 1.5e-10, 1e-5, 2e-3, 12), "far from balance");
+        assert!(
+            !ok(4.0, 1.5e-10, 1e-5, 4e-4, 0),
+            "no aligned faces: no cusp"
+        );
     }
 }

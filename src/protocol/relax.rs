@@ -11,9 +11,10 @@
 
 use super::objective::{BalanceTest, EnergyObjective, Verdict};
 use super::params::{Criterion, Minimisers, MINIMISATION_ROUNDS};
+use super::policy::{cusp_limited, RoundsEnd, ALIGNED_TILT};
 use crate::contact::ContactError;
-use crate::energy::{force_balance, PairContact, System};
-use crate::minimize::{Method, Minimizer, Norm, Report, StopCriteria, StopReason};
+use crate::energy::{aligned_faces, force_balance, PairContact, System};
+use crate::minimize::{Algorithm, Minimization, Minimizer, Norm, StopCriteria, StopReason};
 
 /// Why the compression to jamming failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -29,6 +30,18 @@ pub enum ProtocolError {
         /// The rounds and minimisers that ran, e.g. "8 rounds of FIRE alone, at most 20000
         /// iterations each".
         tried: String,
+    },
+    #[error(
+        "at φ = {phi:.4} particle {particle} touches its own periodic image: the box (L = {length:.4}) \
+         is narrower than the particle (bounding diameter {diameter:.4}); use more particles \
+         (N ≥ {n_min} keeps the box wider than the particle up to φ = 1)"
+    )]
+    SelfImage {
+        phi: f64,
+        particle: usize,
+        length: f64,
+        diameter: f64,
+        n_min: usize,
     },
     #[error("no jamming onset within {0} compression steps")]
     TooManySteps(usize),
@@ -46,6 +59,8 @@ pub struct Relaxation {
     pub evaluations: usize,
     /// Judged jammed by the overshoot test (balanced to its looser threshold only).
     pub overshoot: bool,
+    /// Judged jammed by the cusp-limited verdict (`policy::cusp_limited`).
+    pub cusp_limited: bool,
 }
 
 /// Minimises `system` to a verdict under `criterion` (module docs); `overshoot` is the fast
@@ -63,6 +78,7 @@ pub fn relax(
     let mut reason = StopReason::MaxIterations;
     let mut second = false;
     let mut used = [false; 2];
+    let mut u_start = [0.0; MINIMISATION_ROUNDS + 1];
     // the jammed criterion at the points the minimiser accepts (not for spheres: docs/protocol.md)
     let stop_test =
         (criterion.stop_at_balance && !system.shape.is_sphere()).then_some(BalanceTest {
@@ -80,7 +96,9 @@ pub fn relax(
             reason,
             evaluations,
             overshoot: false,
+            cusp_limited: false,
         };
+        u_start[round] = u;
         if u / n < criterion.u_tol {
             return Ok(verdict(false));
         }
@@ -88,6 +106,21 @@ pub fn relax(
             return Ok(verdict(true));
         }
         if round == MINIMISATION_ROUNDS {
+            let end = RoundsEnd {
+                u_per_particle: u / n,
+                drop: (u_start[MINIMISATION_ROUNDS / 2] - u) / u,
+                balance,
+                aligned: aligned_faces(&system.orientations, contacts, ALIGNED_TILT),
+            };
+            if criterion.cusp_limited
+                && used == [true, true]
+                && cusp_limited(system.shape.p(), criterion, &end)
+            {
+                return Ok(Relaxation {
+                    cusp_limited: true,
+                    ..verdict(true)
+                });
+            }
             return Err(ProtocolError::Unresolved {
                 phi: system.phi(),
                 reason,
@@ -114,6 +147,7 @@ pub fn relax(
                 reason: report.reason,
                 evaluations,
                 overshoot: v.overshoot,
+                cusp_limited: false,
             });
         }
         reason = report.reason;
@@ -126,11 +160,11 @@ pub fn relax(
 /// overshoot test); the verdict of the test that ended it, if one did.
 fn run_round(
     system: &mut System,
-    method: Method,
+    method: Algorithm,
     minimisers: &Minimisers,
     stop: &StopCriteria,
     (criterion, overshoot): (Option<BalanceTest>, Option<BalanceTest>),
-) -> Result<(Report, Option<Verdict>), ProtocolError> {
+) -> Result<(Minimization, Option<Verdict>), ProtocolError> {
     // spheres are not preconditioned: with their closed-form pair solve the factor costs as
     // much as the evaluations it saves (docs/protocol.md)
     let preconditioner = minimisers

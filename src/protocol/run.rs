@@ -71,7 +71,7 @@ pub fn pack_in(
         .system
         .centers
         .iter()
-        .zip(&j.system.orient)
+        .zip(&j.system.orientations)
         .map(|(c, q)| Pose::new(*c, *q))
         .collect();
     let params = serde_json::to_value(req.params).expect("parameters serialise");
@@ -87,7 +87,7 @@ pub fn pack_in(
                 "mc",
                 serde_json::to_value(thermal.mc).expect("parameters serialise"),
             );
-        let (s2, c4) = global_order(&shape, &j.system.orient);
+        let (s2, c4) = global_order(&shape, &j.system.orientations);
         extra.insert("s2".into(), s2.into());
         extra.insert("c4".into(), c4.into());
     }
@@ -121,7 +121,7 @@ fn start(
     };
     let t = thermalise(shape, req.n, req.seed, &req.params, thermal, cache, |_| {})?;
     let system = t.system();
-    let (s2, c4) = global_order(shape, &system.orient);
+    let (s2, c4) = global_order(shape, &system.orientations);
     extra.insert("s2_thermal".into(), s2.into());
     extra.insert("c4_thermal".into(), c4.into());
     let st = t.mc.stats();
@@ -160,6 +160,8 @@ fn record_run(j: &Jammed, extra: &mut Map<String, Value>) {
     extra.insert("branch_restarts".into(), j.branch_restarts.into());
     extra.insert("fast_retreats".into(), j.fast_retreats.into());
     extra.insert("unresolved_onset".into(), j.unresolved_onset.into());
+    extra.insert("decided_by".into(), j.decided_by.label().into());
+    extra.insert("cusp_verdicts".into(), j.cusp_verdicts.into());
     let c = &j.system.counters;
     extra.insert("contact_fallbacks".into(), c.fallbacks.into());
     extra.insert(

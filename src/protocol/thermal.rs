@@ -151,7 +151,7 @@ pub fn start_at(
         *shape,
         system.pbc.length(),
         &system.centers,
-        &system.orient,
+        &system.orientations,
         seed,
         mc,
     )?;

@@ -95,7 +95,7 @@ fn compute(ctx: &Context) -> Result<Computed> {
             for p in &group {
                 let state = State::new(p).map_err(|err| anyhow!("fig14 {}: {err}", e.label()))?;
                 z += state.network.z / group.len() as f64;
-                for c in contact_curvatures(&shape, &state.sub.orient, &state.sub_contacts) {
+                for c in contact_curvatures(&shape, &state.sub.orientations, &state.sub_contacts) {
                     for v in [c.k_i, c.k_j] {
                         match v {
                             Some(x) if x.is_finite() => k.push(x),
