@@ -29,6 +29,10 @@ fig4 *FLAGS:
 fig6 *FLAGS:
     cargo run --release -- fig 6 {{FLAGS}}
 
+# Fig. 7: phi_J against beta at fixed asphericity, and over the (A, beta) plane.
+fig7 *FLAGS:
+    cargo run --release -- fig 7 {{FLAGS}}
+
 # Fig. 8: orientational order of Protocol 2 packings; (b) rendered packings of both protocols.
 fig8 *FLAGS:
     cargo run --release -- fig 8 {{FLAGS}}

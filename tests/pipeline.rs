@@ -15,14 +15,16 @@ fn ctx(dir: &std::path::Path, scale: Scale) -> Context {
 /// The survey columns that the snapshots lock, rounded: φ to 1e-4 and z to 1e-3 (far above
 /// rounding differences between machines, far below any change of the protocol).
 fn digest(rows: &[PackingRow]) -> String {
+    // solved axes (Fig. 7's fixed-𝒜 shapes) to 1e-9, far above the rounding of their solver
+    let axis = |x: f64| (x * 1e9).round() / 1e9;
     let mut s = String::from("family p w1 w2 n seed phi z n_c n_r n_c_iso confirmed\n");
     for r in rows {
         s.push_str(&format!(
             "{} {} {} {} {} {} {:.4} {:.3} {} {} {} {}\n",
             r.family,
             r.p,
-            r.w1,
-            r.w2,
+            axis(r.w1),
+            axis(r.w2),
             r.n,
             r.seed,
             r.phi,
@@ -62,7 +64,7 @@ fn smoke_stages_compute_plot_and_match_snapshots() {
             assert!(len > 10_000, "{} is only {len} bytes", f.display());
         }
     }
-    for name in ["fig3", "fig5", "fig6"] {
+    for name in ["fig3", "fig5", "fig6", "fig7"] {
         let rows = survey::read_table(&c, name).unwrap();
         assert!(rows
             .iter()
@@ -385,4 +387,40 @@ fn failed_packings_are_listed_not_tabulated() {
     survey::measure_table(&c, "probe", &good, count).unwrap();
     assert!(survey::read_failures(&c, "probe").unwrap().is_empty());
     assert!(!survey::failures_path(&c, "probe").exists());
+}
+
+/// The survey's ledger is the durable record of a production: with the packing cache gone (a
+/// fresh machine) a rerun computes nothing and writes the same table; a ledger line cut short
+/// by an interrupted write is recomputed, to the same row.
+#[test]
+fn the_ledger_resumes_a_survey_without_the_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = ctx(dir.path(), Scale::Smoke);
+    let entries = &superjam::pipeline::catalogue::smoke()[..2];
+    let first = survey::compute_table(&c, "probe", entries).unwrap();
+    assert_eq!(
+        first.batch.unwrap().computed,
+        2 * Scale::Smoke.seeds() as usize
+    );
+    let table = std::fs::read_to_string(c.table("probe")).unwrap();
+    std::fs::remove_dir_all(dir.path().join("data/cache")).unwrap();
+    let again = survey::compute_table(&c, "probe", entries).unwrap();
+    assert_eq!(again.batch.unwrap().computed, 0);
+    assert_eq!(std::fs::read_to_string(c.table("probe")).unwrap(), table);
+    let ledger = c.ledger("survey-smoke");
+    let text = std::fs::read_to_string(&ledger).unwrap();
+    std::fs::write(&ledger, &text[..text.len() - 10]).unwrap();
+    let cut = survey::compute_table(&c, "probe", entries).unwrap();
+    assert_eq!(cut.batch.unwrap().computed, 1);
+    let strip = |t: &str| -> Vec<String> {
+        // wall_s differs between the runs; every other field must agree
+        t.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                [&f[..20], &f[21..]].concat().join(",")
+            })
+            .collect()
+    };
+    let now = std::fs::read_to_string(c.table("probe")).unwrap();
+    assert_eq!(strip(&now), strip(&table));
 }

@@ -89,7 +89,7 @@ pub enum Command {
     PackSpeed(pack_speed_cmd::PackSpeedArgs),
     /// Hard-particle NVT Monte Carlo at packing fraction φ: acceptances, βP/ρ, S2 and C4.
     Mc(mc_cmd::McArgs),
-    /// A figure of the paper (`2`–`6`, `8`–`14`, `all`, `list`): computes its table through
+    /// A figure of the paper (`2`–`14`, `all`, `list`): computes its table through
     /// the cache at --scale, or redraws it from data/, into figures/.
     Fig(fig_cmd::FigArgs),
     /// The reproduction report, paper/report.md, from the tables in data/.

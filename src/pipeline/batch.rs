@@ -88,6 +88,19 @@ pub fn run(
     shard: Option<Shard>,
     show_progress: bool,
 ) -> Result<(Vec<Slot>, BatchReport)> {
+    run_each(label, requests, cache, shard, show_progress, &|_, _| Ok(()))
+}
+
+/// As [`run`], calling `on_done(k, packing)` as soon as request k's packing is computed (from
+/// the worker that made it; for the ledger). Its error is the batch's, after the others finish.
+pub fn run_each(
+    label: &str,
+    requests: &[PackRequest],
+    cache: &Cache,
+    shard: Option<Shard>,
+    show_progress: bool,
+    on_done: &(dyn Fn(usize, &Packing) -> Result<()> + Sync),
+) -> Result<(Vec<Slot>, BatchReport)> {
     let t0 = Instant::now();
     let mut report = BatchReport {
         requested: requests.len(),
@@ -142,10 +155,14 @@ pub fn run(
         .progress_chars("=> "),
     );
     bar.set_prefix(label.to_string());
-    let results: Vec<(usize, Result<Packing, CachedError>)> = todo
+    let results: Vec<(usize, Result<Packing, CachedError>, Result<()>)> = todo
         .par_iter()
         .map(|&k| {
             let r = pack_and_store(cache, &requests[k], |_| {});
+            let recorded = match &r {
+                Ok(p) => on_done(k, p),
+                Err(_) => Ok(()),
+            };
             if let Ok(p) = &r {
                 if let (true, Some(s)) = (show_progress, &p.summary) {
                     log(
@@ -163,13 +180,17 @@ pub fn run(
                 }
             }
             bar.inc(1);
-            (k, r)
+            (k, r, recorded)
         })
         .collect();
     bar.finish_and_clear();
     // the cache failing is the batch's error, not a packing that cannot be made
     let mut cache_error = None;
-    for (k, r) in results {
+    let mut record_error = None;
+    for (k, r, recorded) in results {
+        if let Err(e) = recorded {
+            record_error.get_or_insert(e);
+        }
         out[k] = match r {
             Ok(p) => {
                 report.computed += 1;
@@ -198,6 +219,9 @@ pub fn run(
     }
     if let Some(e) = cache_error {
         return Err(e).context(format!("{label}: storing a packing in the cache"));
+    }
+    if let Some(e) = record_error {
+        return Err(e.context(format!("{label}: recording a finished packing")));
     }
     Ok((out, report))
 }

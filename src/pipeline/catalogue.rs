@@ -8,6 +8,7 @@
 use super::scale::Scale;
 use crate::geometry::{Shape, ShapeError};
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// Largest asphericity in the catalogue (the paper studies 𝒜 up to about 0.35).
 pub const A_MAX: f64 = 0.36;
@@ -212,7 +213,7 @@ pub fn paper() -> Vec<Entry> {
     // superballs, including p near 1
     for p in [
         0.6, 0.75, 0.8, 0.85, 0.9, 0.95, 0.98, 1.02, 1.05, 1.1, 1.15, 1.25, 1.5, 1.75, 2.0, 2.5,
-        3.0, 4.0,
+        3.0, 3.5, 4.0,
     ] {
         v.push(Entry::new(p, 1.0, 1.0));
     }
@@ -229,7 +230,120 @@ pub fn paper() -> Vec<Entry> {
     for p in [0.75, 0.85, 1.5, 2.0] {
         v.extend(entries(p, &grid));
     }
+    // Fig. 7(a)'s shapes at fixed asphericity across β
+    v.extend(
+        fig7_curves(FIG7_POINTS_PAPER)
+            .into_iter()
+            .flat_map(|c| c.entries),
+    );
     finish(v)
+}
+
+/// Values of β per Fig. 7(a) curve at paper scale (quick scale: [`FIG7_POINTS_QUICK`]).
+pub const FIG7_POINTS_PAPER: usize = 9;
+pub const FIG7_POINTS_QUICK: usize = 5;
+
+/// Asphericities of Fig. 7(a)'s ellipsoid curves.
+pub const FIG7_ASPHERICITIES: [f64; 4] = [0.10, 0.15, 0.20, 0.25];
+
+/// Asphericity of Fig. 7(a)'s se0.75 and se0.85 curves (the paper does not give it: the middle
+/// of the ellipsoids' range, so that the three exponents compare at one 𝒜).
+pub const FIG7_SE_ASPHERICITY: f64 = 0.15;
+
+/// One curve of Fig. 7(a): shapes of exponent `p` at asphericity `asphericity` across β.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FixedAsphericity {
+    pub p: f64,
+    pub asphericity: f64,
+    pub entries: Vec<Entry>,
+}
+
+/// Fig. 7(a)'s curves with `points` values of β each: the ellipsoids at
+/// [`FIG7_ASPHERICITIES`], then p = 0.75 and 0.85 at [`FIG7_SE_ASPHERICITY`]. Solved once per
+/// process for each of the two scales' point counts (about a second of area quadratures).
+pub fn fig7_curves(points: usize) -> Vec<FixedAsphericity> {
+    static PAPER: OnceLock<Vec<FixedAsphericity>> = OnceLock::new();
+    static QUICK: OnceLock<Vec<FixedAsphericity>> = OnceLock::new();
+    match points {
+        FIG7_POINTS_PAPER => PAPER.get_or_init(|| solve_fig7_curves(points)).clone(),
+        FIG7_POINTS_QUICK => QUICK.get_or_init(|| solve_fig7_curves(points)).clone(),
+        _ => solve_fig7_curves(points),
+    }
+}
+
+fn solve_fig7_curves(points: usize) -> Vec<FixedAsphericity> {
+    let mut targets: Vec<(f64, f64)> = FIG7_ASPHERICITIES.iter().map(|&a| (1.0, a)).collect();
+    targets.extend([0.75, 0.85].map(|p| (p, FIG7_SE_ASPHERICITY)));
+    targets
+        .into_iter()
+        .map(|(p, a)| FixedAsphericity {
+            p,
+            asphericity: a,
+            entries: at_asphericity(p, a, points),
+        })
+        .collect()
+}
+
+/// `points` shapes of exponent p with 𝒜 = `target` (to 1e-9), at β spaced evenly in ln β over
+/// the reachable range: from the flattened end (w1, 1, 1) to the elongated end (1, 1, w2), the
+/// two shapes of one symmetry axis with that 𝒜; none if the superball of that p is already more
+/// aspherical than `target`.
+pub fn at_asphericity(p: f64, target: f64, points: usize) -> Vec<Entry> {
+    let a = |w1: f64, w2: f64| {
+        Shape::from_paper(p, w1, w2).map_or(f64::NAN, |s| s.asphericity()) - target
+    };
+    if a(1.0, 1.0) >= 0.0 || points < 2 {
+        return Vec::new();
+    }
+    let w_min = 1.0 / crate::geometry::ASPECT_MAX;
+    let (Some(beta_lo), Some(beta_hi)) = (
+        bisect(|b| -a(b, 1.0), w_min, 1.0),
+        bisect(|b| a(1.0, b), 1.0, crate::geometry::ASPECT_MAX),
+    ) else {
+        return Vec::new();
+    };
+    (0..points)
+        .filter_map(|k| {
+            let t = k as f64 / (points - 1) as f64;
+            let beta = beta_lo * (beta_hi / beta_lo).powf(t);
+            let (w1, w2) = if k == 0 {
+                (beta_lo, 1.0)
+            } else if k + 1 == points {
+                (1.0, beta_hi)
+            } else {
+                // at fixed β = w1 w2, 𝒜 grows with w2 from the spheroid at w2 = max(1, β)
+                let lo = beta.max(1.0);
+                let w2 = bisect(
+                    |w2| a(beta / w2, w2),
+                    lo,
+                    (crate::geometry::ASPECT_MAX * beta).sqrt(),
+                )?;
+                (beta / w2, w2)
+            };
+            Some(Entry::new(p, w1, w2))
+        })
+        .collect()
+}
+
+/// The root of an increasing `f` in [lo, hi] by bisection, to rounding of the argument (so that
+/// f, an asphericity difference here, is within about 1e-12 of zero); `None` if f does not
+/// change sign there.
+fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> Option<f64> {
+    if !(f(lo) <= 0.0 && f(hi) >= 0.0) {
+        return None;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if f(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
 }
 
 /// A subset that shows every family in minutes: the shapes of Figs. 2 and 3, and two or more
@@ -240,7 +354,8 @@ pub fn quick() -> Vec<Entry> {
     v.extend([1.25, 1.5, 2.0, 3.0, 5.0].map(|w| Entry::new(1.0, 1.0, w)));
     v.extend(entries(1.0, &[(0.9, 1.111), (0.8, 1.25), (0.6, 1.667)]));
     v.extend(entries(1.0, &[(0.6, 2.36), (0.5, 1.3), (0.8, 2.0)]));
-    v.extend([0.75, 0.85, 1.25, 1.5, 2.0, 3.0].map(|p| Entry::new(p, 1.0, 1.0)));
+    // superballs to the cube-like end of Fig. 3(b), where Jiao et al.'s data lie
+    v.extend([0.75, 0.85, 1.25, 1.5, 2.0, 3.0, 3.5, 4.0].map(|p| Entry::new(p, 1.0, 1.0)));
     v.extend([(1.05, 0.95, 1.05), (0.95, 1.0, 1.05)].map(|(p, a, c)| Entry::new(p, a, c)));
     v.extend(entries(0.75, &[(0.4, 1.0), (0.7, 1.5)]));
     v.extend(entries(0.85, &[(0.7, 2.0), (0.5, 1.0)]));
@@ -278,6 +393,30 @@ fn round3(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Fig. 7's curves: every shape at its 𝒜 to 1e-9, β rising from the flattened spheroidal
+    /// end (w2 = 1) to the elongated one (w1 = 1) through β = 1; no curve for an 𝒜 the superball
+    /// of that p already exceeds.
+    #[test]
+    fn fig7_curves_hold_their_asphericity_across_beta() {
+        let curves = fig7_curves(FIG7_POINTS_QUICK);
+        assert_eq!(curves.len(), 6);
+        for c in &curves {
+            assert_eq!(c.entries.len(), FIG7_POINTS_QUICK, "p = {}", c.p);
+            let shapes: Vec<Shape> = c.entries.iter().map(|e| e.shape().unwrap()).collect();
+            for s in &shapes {
+                assert!((s.asphericity() - c.asphericity).abs() < 1e-9);
+            }
+            assert!(shapes.windows(2).all(|w| w[0].beta() < w[1].beta()));
+            assert!(shapes[0].beta() < 1.0 && shapes[shapes.len() - 1].beta() > 1.0);
+            assert_eq!(c.entries[0].w2, 1.0);
+            assert_eq!(c.entries[c.entries.len() - 1].w1, 1.0);
+        }
+        assert!(
+            at_asphericity(4.0, 0.05, 5).is_empty(),
+            "the p = 4 superball has 𝒜 > 0.1"
+        );
+    }
 
     #[test]
     fn paper_catalogue_spans_the_families_and_range() {

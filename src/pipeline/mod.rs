@@ -12,6 +12,7 @@ pub mod catalogue;
 pub mod contact_speed;
 pub mod contact_stability;
 pub mod figures;
+pub mod ledger;
 pub mod literature;
 pub mod pack_speed;
 pub mod packing_cache;

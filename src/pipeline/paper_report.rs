@@ -61,12 +61,13 @@ pub fn write(ctx: &Context, root: &std::path::Path) -> Result<PathBuf> {
          all pairs\" is read as the standard per-particle Q-tensor (checked against freud).\n"
     )?;
     type Section = fn(&Context, &mut String) -> Result<()>;
-    let sections: [(&str, Section); 12] = [
+    let sections: [(&str, Section); 13] = [
         ("fig2", fig2),
         ("fig3", fig3),
         ("fig4", fig4),
         ("fig5", fig5),
         ("fig6", fig6),
+        ("fig7", fig7),
         ("fig8", fig8),
         ("fig9", fig9),
         ("fig10", fig10),
@@ -846,6 +847,107 @@ fn fig6(ctx: &Context, w: &mut String) -> Result<()> {
         }
     }
     writeln!(w)?;
+    Ok(())
+}
+
+fn fig7(ctx: &Context, w: &mut String) -> Result<()> {
+    use super::figures::fig07;
+    let rows = survey::read_table(ctx, "fig7")?;
+    writeln!(w, "## Fig. 7: φ_J depends on β as well as 𝒜\n")?;
+    writeln!(w, "![Fig. 7](../figures/fig7.png)\n")?;
+    writeln!(w, "> Paper: \"(a) Packing fraction at jamming onset φ_J versus the reduced aspect ratio β [...] ellipsoids with four values of the asphericity 𝒜 = 0.1, 0.15, 0.2, and 0.25 and two families of superellipsoids with p = 0.75 (se0.75) and 0.85 (se0.85). (b) Contour plot of φ_J as a function of 𝒜 and β.\" Text: every φ_J(β) is concave down; at small 𝒜 the largest φ_J lies near β = 1, and it shifts to β > 1 when 𝒜 > 0.2.\n")?;
+    writeln!(w, "{}\n", scale_line(&rows))?;
+    writeln!(
+        w,
+        "Each curve's shapes are solved for their 𝒜 to 1e-9 at β evenly spaced in ln β between \
+         its two spheroidal ends (`catalogue::fig7_curves`); the paper does not give the 𝒜 of \
+         its se0.75 and se0.85 curves, and here they are at 𝒜 = {}. Concavity and the peak are \
+         read from the least-squares parabola φ_J = c₀ + c₁ ln β + c₂ (ln β)² through each \
+         curve's means; panel (b) interpolates the {} shapes with p ≤ 1 linearly on their \
+         Delaunay triangulation in (𝒜, ln β).\n",
+        super::catalogue::FIG7_SE_ASPHERICITY,
+        survey::by_shape(&rows).len()
+    )?;
+    writeln!(w, "| curve | shapes | β range | φ_J range | c₂ | concave | β of the peak | highest measured at β |")?;
+    writeln!(w, "|---|---|---|---|---|---|---|---|")?;
+    let mut concave = 0;
+    let mut fitted = 0;
+    let mut peaks = Vec::new();
+    for c in fig07::curves(&rows) {
+        let (Some((coef, vertex)), Some(first), Some(last)) =
+            (fig07::parabola(&c), c.means.first(), c.means.last())
+        else {
+            writeln!(
+                w,
+                "| {} | {} | – | – | – | – | – | – |",
+                c.label,
+                c.means.len()
+            )?;
+            continue;
+        };
+        fitted += 1;
+        let is_concave = coef[2] < 0.0;
+        concave += is_concave as usize;
+        let best = c
+            .means
+            .iter()
+            .max_by(|x, y| x.phi.0.total_cmp(&y.phi.0))
+            .expect("a fitted curve has shapes");
+        let (lo, hi) = c.means.iter().fold((1.0f64, 0.0f64), |(l, h), m| {
+            (l.min(m.phi.0), h.max(m.phi.0))
+        });
+        if c.p == 1.0 {
+            peaks.push((c.asphericity, vertex));
+        }
+        writeln!(
+            w,
+            "| {} | {} | {:.3}–{:.3} | {lo:.4}–{hi:.4} | {:.4} | {} | {} | {:.3} |",
+            c.label,
+            c.means.len(),
+            first.beta,
+            last.beta,
+            coef[2],
+            if is_concave { "yes" } else { "no" },
+            if is_concave {
+                format!("{vertex:.3}")
+            } else {
+                "(minimum)".into()
+            },
+            best.beta
+        )?;
+    }
+    writeln!(w)?;
+    writeln!(
+        w,
+        "- Concave down: {concave} of {fitted} curves (paper: all)."
+    )?;
+    let near = |b: f64| (0.8..=1.25).contains(&b);
+    let small: Vec<String> = peaks
+        .iter()
+        .filter(|(a, _)| *a <= 0.15 + 1e-12)
+        .map(|(a, b)| {
+            format!(
+                "𝒜 = {a:.2}: β = {b:.3}{}",
+                if near(*b) { " (near 1)" } else { "" }
+            )
+        })
+        .collect();
+    let large: Vec<String> = peaks
+        .iter()
+        .filter(|(a, _)| *a > 0.2 + 1e-12)
+        .map(|(a, b)| {
+            format!(
+                "𝒜 = {a:.2}: β = {b:.3}{}",
+                if *b > 1.0 { " (> 1)" } else { " (not > 1)" }
+            )
+        })
+        .collect();
+    writeln!(
+        w,
+        "- The ellipsoids' peak (the parabola's vertex), for 𝒜 ≤ 0.15: {}; for 𝒜 > 0.2: {} (paper: near β = 1 at small 𝒜, at β > 1 for 𝒜 > 0.2; \"near\" here is 0.8 ≤ β ≤ 1.25).\n",
+        if small.is_empty() { "no curve".into() } else { small.join(", ") },
+        if large.is_empty() { "no curve".into() } else { large.join(", ") },
+    )?;
     Ok(())
 }
 

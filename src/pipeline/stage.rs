@@ -39,6 +39,11 @@ impl Context {
         }
     }
 
+    /// Path of the ledger `<data>/ledger/<stem>.jsonl` ([`super::ledger`]).
+    pub fn ledger(&self, stem: &str) -> PathBuf {
+        self.data_dir.join("ledger").join(format!("{stem}.jsonl"))
+    }
+
     /// Path of the table `<stem>.csv`.
     pub fn table(&self, stem: &str) -> PathBuf {
         self.data_dir.join(format!("{stem}.csv"))
@@ -93,6 +98,7 @@ pub fn all() -> Vec<Stage> {
         figures::fig04::stage(),
         figures::fig05::stage(),
         figures::fig06::stage(),
+        figures::fig07::stage(),
         figures::fig08::stage(),
         figures::fig09::stage(),
         figures::fig10::stage(),

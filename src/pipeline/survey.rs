@@ -4,6 +4,8 @@
 
 use super::batch::{self, Slot};
 use super::catalogue::{Entry, Family};
+use super::ledger::{Ledger, Outcome};
+use super::packing_cache::cache_key;
 use super::stage::{Computed, Context};
 use crate::geometry::Shape;
 use crate::io::Packing;
@@ -11,6 +13,7 @@ use crate::protocol::params::JamParams;
 use crate::protocol::run::PackRequest;
 use anyhow::{anyhow, Context as _, Result};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 
 /// Seed of the first initial condition of every Protocol 1 survey; seed k of a shape is
 /// `SEED + k`.
@@ -121,41 +124,58 @@ pub fn measure_table<R: Serialize>(
             .map(|(s, r)| match s {
                 Slot::Done(p) => Some(*p),
                 Slot::Failed(error) => {
-                    let [a, b, c] = r.shape.axes;
-                    failures.push(Failure {
-                        p: r.shape.p,
-                        a,
-                        b,
-                        c,
-                        n: r.n,
-                        seed: r.seed,
-                        error,
-                    });
+                    failures.push(Failure::of(r, error));
                     None
                 }
                 Slot::Elsewhere => unreachable!("checked above"),
             })
             .collect();
-        let path = ctx.table(name);
-        crate::io::files::write_csv(&path, &measure(&packings)?)?;
-        tables.push(path);
-        let fpath = failures_path(ctx, name);
-        if failures.is_empty() {
-            match std::fs::remove_file(&fpath) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(e).with_context(|| format!("removing {}", fpath.display()))
-                }
-                _ => {}
-            }
-        } else {
-            crate::io::files::write_csv(&fpath, &failures)?;
-            tables.push(fpath);
-        }
+        tables = write_tables(ctx, name, &measure(&packings)?, &failures)?;
     }
     Ok(Computed {
         tables,
         batch: Some(report),
     })
+}
+
+impl Failure {
+    fn of(r: &PackRequest, error: String) -> Failure {
+        let [a, b, c] = r.shape.axes;
+        Failure {
+            p: r.shape.p,
+            a,
+            b,
+            c,
+            n: r.n,
+            seed: r.seed,
+            error,
+        }
+    }
+}
+
+/// Writes `<name>.csv` and `<name>_failures.csv` (removed when there are none); their paths.
+fn write_tables<R: Serialize>(
+    ctx: &Context,
+    name: &str,
+    rows: &[R],
+    failures: &[Failure],
+) -> Result<Vec<PathBuf>> {
+    let path = ctx.table(name);
+    crate::io::files::write_csv(&path, rows)?;
+    let mut tables = vec![path];
+    let fpath = failures_path(ctx, name);
+    if failures.is_empty() {
+        match std::fs::remove_file(&fpath) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(e).with_context(|| format!("removing {}", fpath.display()))
+            }
+            _ => {}
+        }
+    } else {
+        crate::io::files::write_csv(&fpath, failures)?;
+        tables.push(fpath);
+    }
+    Ok(tables)
 }
 
 /// Where a stage lists the packings the protocol failed to make.
@@ -196,68 +216,54 @@ pub fn groups<T: OfShape>(rows: &[T]) -> Vec<&[T]> {
     out
 }
 
-/// The survey rows of `packings`, answers to [`requests`] of `entries`.
-fn rows(
-    ctx: &Context,
-    entries: &[Entry],
-    reqs: &[PackRequest],
-    packings: &[Option<Packing>],
-) -> Result<Vec<PackingRow>> {
-    let seeds = ctx.scale.seeds() as usize;
-    let mut rows = Vec::with_capacity(reqs.len());
-    for (k, packing) in packings.iter().enumerate() {
-        let Some(packing) = packing else {
-            continue; // failed: listed in the failures table
-        };
-        let e = &entries[k / seeds];
-        let shape = e.shape()?;
-        let s = packing
-            .summary
-            .as_ref()
-            .ok_or_else(|| anyhow!("cached packing without summary"))?;
-        let at = s.extra.get("at_u_tol");
-        let at_f = |key: &str| at.and_then(|a| a[key].as_f64()).unwrap_or(f64::NAN);
-        let num = |key: &str| s.extra.get(key).and_then(|v| v.as_u64()).unwrap_or(0) as usize;
-        let order = crate::analysis::order::packing_order(packing).map_err(|err| {
-            anyhow!(
-                "order parameters of ({}, {}, {}) seed {}: {err}",
-                e.p,
-                e.w1,
-                e.w2,
-                reqs[k].seed
-            )
-        })?;
-        rows.push(PackingRow {
-            scale: ctx.scale.to_string(),
-            family: e.family.key().to_string(),
-            p: e.p,
-            w1: e.w1,
-            w2: e.w2,
-            asphericity: shape.asphericity(),
-            beta: shape.beta(),
-            dof: shape.dof(),
-            n: reqs[k].n,
-            seed: reqs[k].seed,
-            phi: s.phi,
-            z: s.z,
-            n_contacts: s.n_contacts,
-            n_rattlers: s.n_rattlers,
-            n_contacts_iso: num("n_contacts_iso"),
-            u_per_particle: s.u_per_particle,
-            pressure: s.pressure,
-            confirmed: s.confirmed,
-            phi_u_tol: at_f("phi"),
-            z_u_tol: at_f("z"),
-            wall_s: s.wall_s,
-            energy_evaluations: s.energy_evaluations,
-            s2: order.s2,
-            c4: order.c4,
-            c4_literal: order.c4_literal,
-            s2_local: order.s2_local_mean,
-            c4_local: order.c4_local_mean,
-        });
-    }
-    Ok(rows)
+/// The survey row of `packing`, the answer to `req` of catalogue entry `e`.
+fn row(ctx: &Context, e: &Entry, req: &PackRequest, packing: &Packing) -> Result<PackingRow> {
+    let shape = e.shape()?;
+    let s = packing
+        .summary
+        .as_ref()
+        .ok_or_else(|| anyhow!("cached packing without summary"))?;
+    let at = s.extra.get("at_u_tol");
+    let at_f = |key: &str| at.and_then(|a| a[key].as_f64()).unwrap_or(f64::NAN);
+    let num = |key: &str| s.extra.get(key).and_then(|v| v.as_u64()).unwrap_or(0) as usize;
+    let order = crate::analysis::order::packing_order(packing).map_err(|err| {
+        anyhow!(
+            "order parameters of ({}, {}, {}) seed {}: {err}",
+            e.p,
+            e.w1,
+            e.w2,
+            req.seed
+        )
+    })?;
+    Ok(PackingRow {
+        scale: ctx.scale.to_string(),
+        family: e.family.key().to_string(),
+        p: e.p,
+        w1: e.w1,
+        w2: e.w2,
+        asphericity: shape.asphericity(),
+        beta: shape.beta(),
+        dof: shape.dof(),
+        n: req.n,
+        seed: req.seed,
+        phi: s.phi,
+        z: s.z,
+        n_contacts: s.n_contacts,
+        n_rattlers: s.n_rattlers,
+        n_contacts_iso: num("n_contacts_iso"),
+        u_per_particle: s.u_per_particle,
+        pressure: s.pressure,
+        confirmed: s.confirmed,
+        phi_u_tol: at_f("phi"),
+        z_u_tol: at_f("z"),
+        wall_s: s.wall_s,
+        energy_evaluations: s.energy_evaluations,
+        s2: order.s2,
+        c4: order.c4,
+        c4_literal: order.c4_literal,
+        s2_local: order.s2_local_mean,
+        c4_local: order.c4_local_mean,
+    })
 }
 
 /// Mean and sample standard deviation (0 for one value).
@@ -316,12 +322,58 @@ pub fn by_shape(rows: &[PackingRow]) -> Vec<ShapeMean> {
         .collect()
 }
 
-/// The compute step of a survey stage: runs the survey of `entries` and writes `<name>.csv`
-/// (unless a shard left packings to others).
+/// The compute step of a survey stage: the survey of `entries` as `<name>.csv` (unless a shard
+/// left packings to others). Rows come from the scale's ledger ([`super::ledger`]) where it has
+/// them; every other packing is made through the cache and its row recorded there as it finishes.
 pub fn compute_table(ctx: &Context, name: &str, entries: &[Entry]) -> Result<Computed> {
     let reqs = requests(ctx, entries)?;
-    measure_table(ctx, name, &reqs, |packings| {
-        rows(ctx, entries, &reqs, packings)
+    let seeds = ctx.scale.seeds() as usize;
+    let ledger = Ledger::<PackingRow>::open(&ctx.ledger(&format!("survey-{}", ctx.scale)))?;
+    let keys = reqs
+        .iter()
+        .map(|r| Ok(cache_key(r)?.hex()))
+        .collect::<Result<Vec<String>>>()?;
+    let todo: Vec<usize> = (0..reqs.len())
+        .filter(|&k| ledger.get(&keys[k]).is_none())
+        .collect();
+    let todo_reqs: Vec<PackRequest> = todo.iter().map(|&k| reqs[k].clone()).collect();
+    let record = |t: usize, p: &Packing| {
+        let k = todo[t];
+        let r = row(ctx, &entries[k / seeds], &reqs[k], p)?;
+        ledger.record(&keys[k], Outcome::Row(r))
+    };
+    let (slots, report) = batch::run_each(
+        name,
+        &todo_reqs,
+        &ctx.cache,
+        ctx.shard,
+        ctx.progress,
+        &record,
+    )?;
+    // packings the cache already held, and failures, are recorded too
+    let mut complete = true;
+    for (t, slot) in slots.iter().enumerate() {
+        match slot {
+            Slot::Done(p) => record(t, p)?,
+            Slot::Failed(e) => ledger.record(&keys[todo[t]], Outcome::Failure(e.clone()))?,
+            Slot::Elsewhere => complete = false,
+        }
+    }
+    let mut tables = Vec::new();
+    if complete {
+        let (mut rows, mut failures) = (Vec::new(), Vec::new());
+        for (k, r) in reqs.iter().enumerate() {
+            match ledger.get(&keys[k]) {
+                Some(Outcome::Row(row)) => rows.push(row),
+                Some(Outcome::Failure(e)) => failures.push(Failure::of(r, e)),
+                None => unreachable!("every request is recorded above"),
+            }
+        }
+        tables = write_tables(ctx, name, &rows, &failures)?;
+    }
+    Ok(Computed {
+        tables,
+        batch: Some(report),
     })
 }
 

@@ -6,6 +6,7 @@ pub mod fig03;
 pub mod fig04;
 pub mod fig05;
 pub mod fig06;
+pub mod fig07;
 pub mod fig08;
 pub mod fig09;
 pub mod fig10;
