@@ -28,12 +28,13 @@ pub fn run(args: CacheMergeArgs) -> Result<ExitCode> {
         }
         let s = dest.merge_from(&Cache::new(src))?;
         println!(
-            "{}: {} copied, {} already present ({} of them with another wall time), {} \
-             conflicting (kept), {} corrupt (skipped)",
+            "{}: {} copied, {} already present ({} of them with another wall time), {} chain \
+             indexes merged, {} conflicting (kept), {} corrupt (skipped)",
             src.display(),
             s.copied,
             s.present + s.present_timing_differs,
             s.present_timing_differs,
+            s.indexes_merged,
             s.conflicts,
             s.corrupt
         );

@@ -208,6 +208,10 @@ pub struct MergeStats {
     /// Entries present that differ only in timing ([`TIMING_KEYS`]): the same result,
     /// computed twice (kept, not overwritten).
     pub present_timing_differs: usize,
+    /// Index entries (kind `*-index`: the sweep counts a chain has checkpoints at) present with
+    /// other counts: replaced by the union of both, since each shard extends a chain as far as
+    /// its own stages asked.
+    pub indexes_merged: usize,
     /// Entries present with different results (kept, not overwritten).
     pub conflicts: usize,
     /// Corrupt source entries skipped.
@@ -306,19 +310,7 @@ impl Cache {
             key: key.hex(),
             source,
         })?;
-        let header = Header {
-            format: ENTRY_FORMAT.to_string(),
-            version: ENTRY_VERSION,
-            key: key.hex(),
-            kind: key.kind.clone(),
-            engine_version: key.engine_version.clone(),
-            payload_len: payload.len(),
-            payload_blake3: blake3::hash(&payload).to_hex().to_string(),
-        };
-        let mut bytes = serde_json::to_vec(&header).expect("a header always serialises");
-        bytes.push(b'\n');
-        bytes.extend_from_slice(&payload);
-        bytes.push(b'\n');
+        let bytes = entry_bytes(&key.hex(), &key.kind, &key.engine_version, &payload);
         let path = self.path_for(key);
         write_unique_then_rename(&path, &bytes)?;
         Ok(path)
@@ -386,6 +378,13 @@ impl Cache {
                             stats.present += 1;
                         } else if same_but_timing(&existing, &bytes, &hex) {
                             stats.present_timing_differs += 1;
+                        } else if let Some(union) = index_union(&existing, &bytes, &hex) {
+                            if union == existing {
+                                stats.present += 1;
+                            } else {
+                                write_unique_then_rename(&dest, &union)?;
+                                stats.indexes_merged += 1;
+                            }
                         } else {
                             stats.conflicts += 1;
                         }
@@ -418,6 +417,44 @@ impl Cache {
             }),
         }
     }
+}
+
+/// An entry's bytes: the header line for `hex`, `kind`, `engine_version` and `payload`, then the
+/// payload line.
+fn entry_bytes(hex: &str, kind: &str, engine_version: &str, payload: &[u8]) -> Vec<u8> {
+    let header = Header {
+        format: ENTRY_FORMAT.to_string(),
+        version: ENTRY_VERSION,
+        key: hex.to_string(),
+        kind: kind.to_string(),
+        engine_version: engine_version.to_string(),
+        payload_len: payload.len(),
+        payload_blake3: blake3::hash(payload).to_hex().to_string(),
+    };
+    let mut bytes = serde_json::to_vec(&header).expect("a header always serialises");
+    bytes.push(b'\n');
+    bytes.extend_from_slice(payload);
+    bytes.push(b'\n');
+    bytes
+}
+
+/// For two intact entries of an index key (kind ending in `-index`, payload a list of
+/// integers), the entry holding the sorted union of both lists; `None` for any other entry.
+fn index_union(a: &[u8], b: &[u8], hex: &str) -> Option<Vec<u8>> {
+    let nl = a.iter().position(|&c| c == b'\n')?;
+    let header: Header = serde_json::from_slice(&a[..nl]).ok()?;
+    if !header.kind.ends_with("-index") {
+        return None;
+    }
+    let list = |bytes: &[u8]| -> Option<Vec<u64>> {
+        serde_json::from_slice(check_entry_hex(bytes, hex).ok()?).ok()
+    };
+    let mut all = list(a)?;
+    all.extend(list(b)?);
+    all.sort_unstable();
+    all.dedup();
+    let payload = serde_json::to_vec(&all).expect("a list of integers serialises");
+    Some(entry_bytes(hex, &header.kind, &header.engine_version, &payload))
 }
 
 /// Fields of a cached result that measure how long it took, not what it is: two entries that
@@ -843,5 +880,25 @@ mod tests {
         // The destination keeps its own entry.
         let kept: serde_json::Value = a.get(&same).unwrap().unwrap();
         assert_eq!(kept["summary"]["wall_s"], 1.5);
+    }
+
+    /// Two shards' indexes of one chain (the sweep counts each checkpointed) merge to their
+    /// union; any other entry that differs is still a conflict.
+    #[test]
+    fn merge_unites_chain_indexes() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (
+            Cache::new(dir.path().join("a")),
+            Cache::new(dir.path().join("b")),
+        );
+        let index = key("mc-chain-index");
+        a.put(&index, &[0u64, 100]).unwrap();
+        b.put(&index, &[0u64, 400]).unwrap();
+        let s = a.merge_from(&b).unwrap();
+        assert_eq!((s.indexes_merged, s.conflicts), (1, 0));
+        assert_eq!(a.get::<Vec<u64>>(&index).unwrap(), Some(vec![0, 100, 400]));
+        let again = a.merge_from(&b).unwrap();
+        assert_eq!((again.present, again.indexes_merged, again.conflicts), (1, 0, 0));
+        assert_eq!(a.get::<Vec<u64>>(&index).unwrap(), Some(vec![0, 100, 400]));
     }
 }

@@ -8,6 +8,10 @@
 //! while it goes on. A last line cut short by an interrupted write is dropped (with a warning)
 //! and recomputed; any other line that does not parse is an error naming the line. The cache key
 //! carries the engine version, so a new engine finds no rows and recomputes.
+//!
+//! A ledger is the files `<stem>.jsonl` and `<stem>.shard-K-of-N.jsonl` of one folder, read as
+//! one: a process of a sharded run (`--shard K/N`, e.g. a Slurm array task) appends only to its
+//! own file, so that shards sharing a folder never write to the same file.
 
 use anyhow::{bail, Context as _, Result};
 use serde::de::DeserializeOwned;
@@ -17,6 +21,8 @@ use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+
+use super::batch::Shard;
 
 /// What the ledger holds for one packing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,46 +40,40 @@ struct Line<R> {
     outcome: Outcome<R>,
 }
 
-/// The ledger file of one table kind, read at open and appended to.
+/// The ledger of one table kind, read at open; appended to in this process's own file.
 pub struct Ledger<R> {
     path: PathBuf,
     entries: Mutex<HashMap<String, Outcome<R>>>,
 }
 
 impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
-    /// Reads the ledger at `path` (none yet is an empty ledger).
-    pub fn open(path: &Path) -> Result<Ledger<R>> {
+    /// Reads every file of the ledger `stem` in `dir` (none yet is an empty ledger); records
+    /// go to `<stem>.jsonl`, or to the shard's own file.
+    pub fn open(dir: &Path, stem: &str, shard: Option<Shard>) -> Result<Ledger<R>> {
+        let own = match shard {
+            None => dir.join(format!("{stem}.jsonl")),
+            Some(s) => dir.join(format!("{stem}.shard-{}-of-{}.jsonl", s.index + 1, s.count)),
+        };
+        let mut files = vec![dir.join(format!("{stem}.jsonl"))];
+        if let Ok(listing) = std::fs::read_dir(dir) {
+            let mut shards: Vec<PathBuf> = listing
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                        n.starts_with(&format!("{stem}.shard-")) && n.ends_with(".jsonl")
+                    })
+                })
+                .collect();
+            shards.sort();
+            files.extend(shards);
+        }
         let mut entries = HashMap::new();
-        if path.exists() {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading ledger {}", path.display()))?;
-            let complete = text.ends_with('\n');
-            let lines: Vec<&str> = text.lines().collect();
-            for (k, line) in lines.iter().enumerate() {
-                match serde_json::from_str::<Line<R>>(line) {
-                    Ok(l) => {
-                        entries.insert(l.key, l.outcome);
-                    }
-                    Err(_) if k + 1 == lines.len() && !complete => {
-                        eprintln!(
-                            "warning: ledger {}: the last line is cut short (an interrupted \
-                             write); its packing will be recomputed",
-                            path.display()
-                        );
-                        let keep = text.len() - line.len();
-                        crate::io::files::replace_file(path, &text.as_bytes()[..keep])
-                            .with_context(|| format!("repairing ledger {}", path.display()))?;
-                    }
-                    Err(e) => bail!(
-                        "ledger {} line {} is malformed ({e}); restore the file from git",
-                        path.display(),
-                        k + 1
-                    ),
-                }
-            }
+        for f in &files {
+            read_file(f, &mut entries)?;
         }
         Ok(Ledger {
-            path: path.to_path_buf(),
+            path: own,
             entries: Mutex::new(entries),
         })
     }
@@ -113,6 +113,44 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
     }
 }
 
+/// Adds the lines of the ledger file `path` (if it exists) to `entries` (module docs: a cut last
+/// line is dropped from the file; any other bad line is an error).
+fn read_file<R: DeserializeOwned>(
+    path: &Path,
+    entries: &mut HashMap<String, Outcome<R>>,
+) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading ledger {}", path.display()))?;
+    let complete = text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    for (k, line) in lines.iter().enumerate() {
+        match serde_json::from_str::<Line<R>>(line) {
+            Ok(l) => {
+                entries.insert(l.key, l.outcome);
+            }
+            Err(_) if k + 1 == lines.len() && !complete => {
+                eprintln!(
+                    "warning: ledger {}: the last line is cut short (an interrupted \
+                             write); its packing will be recomputed",
+                    path.display()
+                );
+                let keep = text.len() - line.len();
+                crate::io::files::replace_file(path, &text.as_bytes()[..keep])
+                    .with_context(|| format!("repairing ledger {}", path.display()))?;
+            }
+            Err(e) => bail!(
+                "ledger {} line {} is malformed ({e}); restore the file from git",
+                path.display(),
+                k + 1
+            ),
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -123,24 +161,43 @@ mod tests {
     fn records_reopens_and_detects_damage() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("l.jsonl");
-        let l = Ledger::<f64>::open(&path).unwrap();
+        let open = || Ledger::<f64>::open(dir.path(), "l", None);
+        let l = open().unwrap();
         l.record("a", Outcome::Row(1.5)).unwrap();
         l.record("b", Outcome::Failure("no onset".into())).unwrap();
         l.record("a", Outcome::Row(9.0)).unwrap(); // already there: kept as it was
-        let l = Ledger::<f64>::open(&path).unwrap();
+        let l = open().unwrap();
         assert_eq!(l.get("a"), Some(Outcome::Row(1.5)));
         assert_eq!(l.get("b"), Some(Outcome::Failure("no onset".into())));
         let text = std::fs::read_to_string(&path).unwrap();
         std::fs::write(&path, &text[..text.len() - 5]).unwrap();
-        let l = Ledger::<f64>::open(&path).unwrap();
+        let l = open().unwrap();
         assert_eq!(l.get("b"), None);
         l.record("b", Outcome::Row(2.0)).unwrap();
-        assert_eq!(
-            Ledger::<f64>::open(&path).unwrap().get("b"),
-            Some(Outcome::Row(2.0))
-        );
+        assert_eq!(open().unwrap().get("b"), Some(Outcome::Row(2.0)));
         std::fs::write(&path, format!("garbage\n{text}")).unwrap();
-        let e = Ledger::<f64>::open(&path).err().unwrap().to_string();
+        let e = open().err().unwrap().to_string();
         assert!(e.contains("line 1 is malformed"), "{e}");
+    }
+
+    /// Shards append to their own files; every reader sees them all.
+    #[test]
+    fn shards_write_their_own_files_and_read_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let shard = |index| Some(Shard { index, count: 2 });
+        Ledger::<f64>::open(dir.path(), "l", shard(0))
+            .unwrap()
+            .record("a", Outcome::Row(1.0))
+            .unwrap();
+        Ledger::<f64>::open(dir.path(), "l", shard(1))
+            .unwrap()
+            .record("b", Outcome::Row(2.0))
+            .unwrap();
+        assert!(dir.path().join("l.shard-1-of-2.jsonl").exists());
+        assert!(dir.path().join("l.shard-2-of-2.jsonl").exists());
+        assert!(!dir.path().join("l.jsonl").exists());
+        let all = Ledger::<f64>::open(dir.path(), "l", None).unwrap();
+        assert_eq!(all.get("a"), Some(Outcome::Row(1.0)));
+        assert_eq!(all.get("b"), Some(Outcome::Row(2.0)));
     }
 }

@@ -39,9 +39,9 @@ impl Context {
         }
     }
 
-    /// Path of the ledger `<data>/ledger/<stem>.jsonl` ([`super::ledger`]).
-    pub fn ledger(&self, stem: &str) -> PathBuf {
-        self.data_dir.join("ledger").join(format!("{stem}.jsonl"))
+    /// The folder of the ledgers, `<data>/ledger/` ([`super::ledger`]).
+    pub fn ledger_dir(&self) -> PathBuf {
+        self.data_dir.join("ledger")
     }
 
     /// Path of the table `<stem>.csv`.

@@ -328,7 +328,11 @@ pub fn by_shape(rows: &[PackingRow]) -> Vec<ShapeMean> {
 pub fn compute_table(ctx: &Context, name: &str, entries: &[Entry]) -> Result<Computed> {
     let reqs = requests(ctx, entries)?;
     let seeds = ctx.scale.seeds() as usize;
-    let ledger = Ledger::<PackingRow>::open(&ctx.ledger(&format!("survey-{}", ctx.scale)))?;
+    let ledger = Ledger::<PackingRow>::open(
+        &ctx.ledger_dir(),
+        &format!("survey-{}", ctx.scale),
+        ctx.shard,
+    )?;
     let keys = reqs
         .iter()
         .map(|r| Ok(cache_key(r)?.hex()))
