@@ -407,7 +407,7 @@ fn the_ledger_resumes_a_survey_without_the_cache() {
     let again = survey::compute_table(&c, "probe", entries).unwrap();
     assert_eq!(again.batch.unwrap().computed, 0);
     assert_eq!(std::fs::read_to_string(c.table("probe")).unwrap(), table);
-    let ledger = c.ledger("survey-smoke");
+    let ledger = c.ledger_dir().join("survey-smoke.jsonl");
     let text = std::fs::read_to_string(&ledger).unwrap();
     std::fs::write(&ledger, &text[..text.len() - 10]).unwrap();
     let cut = survey::compute_table(&c, "probe", entries).unwrap();

@@ -454,7 +454,12 @@ fn index_union(a: &[u8], b: &[u8], hex: &str) -> Option<Vec<u8>> {
     all.sort_unstable();
     all.dedup();
     let payload = serde_json::to_vec(&all).expect("a list of integers serialises");
-    Some(entry_bytes(hex, &header.kind, &header.engine_version, &payload))
+    Some(entry_bytes(
+        hex,
+        &header.kind,
+        &header.engine_version,
+        &payload,
+    ))
 }
 
 /// Fields of a cached result that measure how long it took, not what it is: two entries that
@@ -898,7 +903,10 @@ mod tests {
         assert_eq!((s.indexes_merged, s.conflicts), (1, 0));
         assert_eq!(a.get::<Vec<u64>>(&index).unwrap(), Some(vec![0, 100, 400]));
         let again = a.merge_from(&b).unwrap();
-        assert_eq!((again.present, again.indexes_merged, again.conflicts), (1, 0, 0));
+        assert_eq!(
+            (again.present, again.indexes_merged, again.conflicts),
+            (1, 0, 0)
+        );
         assert_eq!(a.get::<Vec<u64>>(&index).unwrap(), Some(vec![0, 100, 400]));
     }
 }

@@ -43,7 +43,8 @@ struct Line<R> {
 /// The ledger of one table kind, read at open; appended to in this process's own file.
 pub struct Ledger<R> {
     path: PathBuf,
-    entries: Mutex<HashMap<String, Outcome<R>>>,
+    /// Outcome and engine version by key.
+    entries: Mutex<HashMap<String, (Outcome<R>, String)>>,
 }
 
 impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
@@ -80,7 +81,21 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
 
     /// The outcome recorded under `key`, if any.
     pub fn get(&self, key: &str) -> Option<Outcome<R>> {
-        self.entries.lock().expect("ledger lock").get(key).cloned()
+        let entries = self.entries.lock().expect("ledger lock");
+        entries.get(key).map(|(o, _)| o.clone())
+    }
+
+    /// Every row recorded, with the engine version that made it, in no particular order (rows
+    /// of other engines included: for comparing a new engine with the committed record).
+    pub fn rows(&self) -> Vec<(R, String)> {
+        let entries = self.entries.lock().expect("ledger lock");
+        entries
+            .values()
+            .filter_map(|(o, engine)| match o {
+                Outcome::Row(r) => Some((r.clone(), engine.clone())),
+                Outcome::Failure(_) => None,
+            })
+            .collect()
     }
 
     /// Records `outcome` under `key` unless it is there already: one line, written by one call
@@ -108,7 +123,7 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
         f.write_all(text.as_bytes())
             .and_then(|_| f.sync_data())
             .with_context(|| format!("appending to ledger {}", self.path.display()))?;
-        entries.insert(line.key, line.outcome);
+        entries.insert(line.key, (line.outcome, line.engine));
         Ok(())
     }
 }
@@ -117,7 +132,7 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
 /// line is dropped from the file; any other bad line is an error).
 fn read_file<R: DeserializeOwned>(
     path: &Path,
-    entries: &mut HashMap<String, Outcome<R>>,
+    entries: &mut HashMap<String, (Outcome<R>, String)>,
 ) -> Result<()> {
     if !path.exists() {
         return Ok(());
@@ -129,7 +144,7 @@ fn read_file<R: DeserializeOwned>(
     for (k, line) in lines.iter().enumerate() {
         match serde_json::from_str::<Line<R>>(line) {
             Ok(l) => {
-                entries.insert(l.key, l.outcome);
+                entries.insert(l.key, (l.outcome, l.engine));
             }
             Err(_) if k + 1 == lines.len() && !complete => {
                 eprintln!(
