@@ -158,6 +158,7 @@ fn bad_flags_give_a_clear_error() {
         (&["contact", "--gap-tol", "1.5"], "--gap-tol"),
         (&["contact", "/nonexistent/pairs.jsonl"], "cannot open"),
         (&["no-such-command"], "no-such-command"),
+        (&["fig", "99"], "no stage \"99\""),
         (
             &["shape", "--p", "1.5", "--axes", "1e77,1e77,1e77"],
             "supported magnitudes",

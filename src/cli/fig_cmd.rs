@@ -44,7 +44,11 @@ pub fn run(args: FigArgs) -> Result<ExitCode> {
     let stages: Vec<Stage> = if args.name == "all" {
         stage::all()
     } else {
-        vec![stage::find(&args.name)?]
+        // an unknown stage name is a usage error (exit 2), like any other bad argument
+        match stage::find(&args.name) {
+            Ok(s) => vec![s],
+            Err(e) => usage_bail!("{e}"),
+        }
     };
     if args.shard.is_some() && args.replot {
         usage_bail!("--shard computes packings; it cannot be combined with --replot");
