@@ -38,7 +38,13 @@ fn committed_survey_rows_match_the_engine() {
     let scale = [Scale::Paper, Scale::Quick]
         .into_iter()
         .find(|s| {
-            let l = Ledger::<PackingRow>::open(&ledger_dir, &format!("survey-{s}"), None).unwrap();
+            let l = Ledger::<PackingRow>::open(
+                &ledger_dir,
+                &format!("survey-{s}"),
+                None,
+                survey::ROW_LAYOUT,
+            )
+            .unwrap();
             let rows = l.rows();
             sample().iter().all(|e| {
                 rows.iter().any(|(r, _)| {
@@ -47,7 +53,13 @@ fn committed_survey_rows_match_the_engine() {
             })
         })
         .expect("data/ledger/ holds the sample at quick or paper scale");
-    let ledger = Ledger::<PackingRow>::open(&ledger_dir, &format!("survey-{scale}"), None).unwrap();
+    let ledger = Ledger::<PackingRow>::open(
+        &ledger_dir,
+        &format!("survey-{scale}"),
+        None,
+        survey::ROW_LAYOUT,
+    )
+    .unwrap();
     let ctx = Context::new(&std::env::temp_dir(), scale);
     let reqs = survey::requests_with(&ctx, &sample(), 1, JamParams::for_shape).unwrap();
     for (e, req) in sample().iter().zip(&reqs) {
@@ -70,10 +82,12 @@ fn committed_survey_rows_match_the_engine() {
                 )
             }
             None => {
-                let rows = ledger.rows();
+                let mut rows = ledger.rows();
+                // the same choice on every run: ordered by engine version
+                rows.sort_by(|a, b| a.1.cmp(&b.1));
                 let (row, engine) = rows
                     .iter()
-                    .find(|(r, _)| {
+                    .rfind(|(r, _)| {
                         (r.p, r.w1, r.w2, r.n, r.seed) == (e.p, e.w1, e.w2, req.n, req.seed)
                     })
                     .expect("the sample row (checked above)");

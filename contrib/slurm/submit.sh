@@ -11,12 +11,16 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 n=${1:?usage: submit.sh N [SCALE] [STAGES]}
-export SCALE=${2:-paper} STAGES=${3:-all}
+export SCALE=${2:-paper} STAGES=${3:-all} NSHARDS=$n
 export ROOT=${ROOT:-$(cd "$here/../.." && pwd)}
 export SUPERJAM=${SUPERJAM:-$ROOT/target/release/superjam}
 [[ "$n" =~ ^[1-9][0-9]*$ ]] || { echo "error: N must be a positive integer, got $n" >&2; exit 2; }
 [[ -x "$SUPERJAM" ]] || { echo "error: no binary at $SUPERJAM: cargo build --release" >&2; exit 1; }
 cd "$ROOT"
 array=$(sbatch --parsable --export=ALL --array="1-$n" "$here/shard.sbatch")
-merge=$(sbatch --parsable --export=ALL --dependency="afterok:$array" "$here/merge.sbatch")
+# a failed shard cancels the merge instead of leaving it pending for ever; rerun the failed
+# tasks with the same NSHARDS (`NSHARDS=N sbatch --export=ALL --array=K,... shard.sbatch`),
+# then submit merge.sbatch
+merge=$(sbatch --parsable --export=ALL --kill-on-invalid-dep=yes \
+    --dependency="afterok:$array" "$here/merge.sbatch")
 echo "array $array ($n shards), merge $merge"

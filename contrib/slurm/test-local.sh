@@ -21,13 +21,20 @@ echo "one process: $one; job array: $array"
 
 ids=$(ROOT=$array "$here/submit.sh" "$n" "$scale" all)
 echo "$ids"
-merge=${ids##* }
+read -r _ array_id _ _ _ merge_id <<<"$ids"   # "array ID (N shards), merge ID"
 t0=$(date +%s)
-while squeue -h -j "${ids#array }" 2>/dev/null | grep -q . || squeue -h -j "$merge" 2>/dev/null | grep -q .; do
+limit=${TIMEOUT_S:-3600}
+while true; do
+    queued=$(squeue -h -j "$array_id,$merge_id" -o %i) || { echo "error: squeue failed" >&2; exit 1; }
+    [[ -z "$queued" ]] && break
+    if (( $(date +%s) - t0 > limit )); then
+        echo "error: jobs still queued after $limit s: $queued" >&2
+        exit 1
+    fi
     sleep 5
 done
 echo "the jobs left the queue after $(( $(date +%s) - t0 )) s"
-out="$array/slurm-$merge-merge.out"
+out="$array/slurm-$merge_id-merge.out"
 [[ -s "$array/data/fig5.csv" ]] || { echo "error: the merge wrote no tables; see $out" >&2; exit 1; }
 
 # the tables, every column but the wall times

@@ -271,10 +271,15 @@ pub fn fig7_curves(points: usize) -> Vec<FixedAsphericity> {
     }
 }
 
-fn solve_fig7_curves(points: usize) -> Vec<FixedAsphericity> {
+/// (p, 𝒜) of each Fig. 7(a) curve, in drawing order.
+pub fn fig7_targets() -> Vec<(f64, f64)> {
     let mut targets: Vec<(f64, f64)> = FIG7_ASPHERICITIES.iter().map(|&a| (1.0, a)).collect();
     targets.extend([0.75, 0.85].map(|p| (p, FIG7_SE_ASPHERICITY)));
     targets
+}
+
+fn solve_fig7_curves(points: usize) -> Vec<FixedAsphericity> {
+    fig7_targets()
         .into_iter()
         .map(|(p, a)| FixedAsphericity {
             p,
@@ -287,7 +292,8 @@ fn solve_fig7_curves(points: usize) -> Vec<FixedAsphericity> {
 /// `points` shapes of exponent p with 𝒜 = `target` (to 1e-9), at β spaced evenly in ln β over
 /// the reachable range: from the flattened end (w1, 1, 1) to the elongated end (1, 1, w2), the
 /// two shapes of one symmetry axis with that 𝒜; none if the superball of that p is already more
-/// aspherical than `target`.
+/// aspherical than `target`, or if `points` < 2. An interior β whose 𝒜 the aspect-ratio limit
+/// cannot reach is left out (the tests check every curve of the figure has all its points).
 pub fn at_asphericity(p: f64, target: f64, points: usize) -> Vec<Entry> {
     let a = |w1: f64, w2: f64| {
         Shape::from_paper(p, w1, w2).map_or(f64::NAN, |s| s.asphericity()) - target
@@ -399,6 +405,9 @@ mod tests {
     /// of that p already exceeds.
     #[test]
     fn fig7_curves_hold_their_asphericity_across_beta() {
+        for c in fig7_curves(FIG7_POINTS_PAPER) {
+            assert_eq!(c.entries.len(), FIG7_POINTS_PAPER, "p = {}", c.p);
+        }
         let curves = fig7_curves(FIG7_POINTS_QUICK);
         assert_eq!(curves.len(), 6);
         for c in &curves {

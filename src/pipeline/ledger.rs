@@ -37,20 +37,30 @@ pub enum Outcome<R> {
 struct Line<R> {
     key: String,
     engine: String,
+    /// The row's layout version ([`Ledger::open`]); lines written before it existed are 1.
+    #[serde(default = "first_layout")]
+    layout: u32,
     outcome: Outcome<R>,
+}
+
+fn first_layout() -> u32 {
+    1
 }
 
 /// The ledger of one table kind, read at open; appended to in this process's own file.
 pub struct Ledger<R> {
     path: PathBuf,
+    layout: u32,
     /// Outcome and engine version by key.
     entries: Mutex<HashMap<String, (Outcome<R>, String)>>,
 }
 
 impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
     /// Reads every file of the ledger `stem` in `dir` (none yet is an empty ledger); records
-    /// go to `<stem>.jsonl`, or to the shard's own file.
-    pub fn open(dir: &Path, stem: &str, shard: Option<Shard>) -> Result<Ledger<R>> {
+    /// go to `<stem>.jsonl`, or to the shard's own file. `layout` is the version of the rows'
+    /// fields and of how they are measured (the cache key covers only the engine): lines of
+    /// another layout are ignored, so their packings are measured again.
+    pub fn open(dir: &Path, stem: &str, shard: Option<Shard>, layout: u32) -> Result<Ledger<R>> {
         let own = match shard {
             None => dir.join(format!("{stem}.jsonl")),
             Some(s) => dir.join(format!("{stem}.shard-{}-of-{}.jsonl", s.index + 1, s.count)),
@@ -69,12 +79,21 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
             shards.sort();
             files.extend(shards);
         }
+        files.dedup();
         let mut entries = HashMap::new();
+        let mut other_layout = 0;
         for f in &files {
-            read_file(f, &mut entries)?;
+            other_layout += read_file(f, *f == own, layout, &mut entries)?;
+        }
+        if other_layout > 0 {
+            eprintln!(
+                "note: ledger {stem}: {other_layout} rows of another row layout ignored (their \
+                 packings are measured again)"
+            );
         }
         Ok(Ledger {
             path: own,
+            layout,
             entries: Mutex::new(entries),
         })
     }
@@ -108,6 +127,7 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
         let line = Line {
             key: key.to_string(),
             engine: crate::ENGINE_VERSION.to_string(),
+            layout: self.layout,
             outcome,
         };
         let mut text = serde_json::to_string(&line).context("ledger line")?;
@@ -128,33 +148,61 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
     }
 }
 
-/// Adds the lines of the ledger file `path` (if it exists) to `entries` (module docs: a cut last
-/// line is dropped from the file; any other bad line is an error).
+/// Adds the lines of layout `layout` of the ledger file `path` (if it exists) to `entries`;
+/// returns how many lines of another layout it skipped. A last line cut short by an interrupted
+/// write is skipped; in this process's own file (`own`) it is also cut off the file, and a last
+/// line that parses but lacks its newline gets one, so that the next record starts a line.
+/// Another process's file is never rewritten (its writer may be mid-line). Any other bad line is
+/// an error naming it.
 fn read_file<R: DeserializeOwned>(
     path: &Path,
+    own: bool,
+    layout: u32,
     entries: &mut HashMap<String, (Outcome<R>, String)>,
-) -> Result<()> {
+) -> Result<usize> {
     if !path.exists() {
-        return Ok(());
+        return Ok(0);
     }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading ledger {}", path.display()))?;
     let complete = text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();
+    let mut other = 0;
     for (k, line) in lines.iter().enumerate() {
-        match serde_json::from_str::<Line<R>>(line) {
-            Ok(l) => {
+        let last_cut = k + 1 == lines.len() && !complete;
+        let parsed = serde_json::from_str::<serde_json::Value>(line)
+            .map_err(anyhow::Error::from)
+            .and_then(|v| {
+                let l = v.get("layout").and_then(|x| x.as_u64()).unwrap_or(1) as u32;
+                if l != layout {
+                    return Ok(None);
+                }
+                Ok(Some(serde_json::from_value::<Line<R>>(v)?))
+            });
+        match parsed {
+            Ok(Some(l)) => {
                 entries.insert(l.key, (l.outcome, l.engine));
+                if last_cut && own {
+                    let mut f = OpenOptions::new()
+                        .append(true)
+                        .open(path)
+                        .with_context(|| format!("opening ledger {}", path.display()))?;
+                    f.write_all(b"\n")
+                        .with_context(|| format!("repairing ledger {}", path.display()))?;
+                }
             }
-            Err(_) if k + 1 == lines.len() && !complete => {
+            Ok(None) => other += 1,
+            Err(_) if last_cut => {
                 eprintln!(
-                    "warning: ledger {}: the last line is cut short (an interrupted \
-                             write); its packing will be recomputed",
+                    "warning: ledger {}: the last line is cut short (an interrupted write); its \
+                     packing will be recomputed",
                     path.display()
                 );
-                let keep = text.len() - line.len();
-                crate::io::files::replace_file(path, &text.as_bytes()[..keep])
-                    .with_context(|| format!("repairing ledger {}", path.display()))?;
+                if own {
+                    let keep = text.len() - line.len();
+                    crate::io::files::replace_file(path, &text.as_bytes()[..keep])
+                        .with_context(|| format!("repairing ledger {}", path.display()))?;
+                }
             }
             Err(e) => bail!(
                 "ledger {} line {} is malformed ({e}); restore the file from git",
@@ -163,7 +211,7 @@ fn read_file<R: DeserializeOwned>(
             ),
         }
     }
-    Ok(())
+    Ok(other)
 }
 
 #[cfg(test)]
@@ -176,7 +224,7 @@ mod tests {
     fn records_reopens_and_detects_damage() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("l.jsonl");
-        let open = || Ledger::<f64>::open(dir.path(), "l", None);
+        let open = || Ledger::<f64>::open(dir.path(), "l", None, 1);
         let l = open().unwrap();
         l.record("a", Outcome::Row(1.5)).unwrap();
         l.record("b", Outcome::Failure("no onset".into())).unwrap();
@@ -193,6 +241,25 @@ mod tests {
         std::fs::write(&path, format!("garbage\n{text}")).unwrap();
         let e = open().err().unwrap().to_string();
         assert!(e.contains("line 1 is malformed"), "{e}");
+        // a last line without its newline gets one before the next record
+        std::fs::write(&path, text.trim_end()).unwrap();
+        let l = open().unwrap();
+        l.record("c", Outcome::Row(3.0)).unwrap();
+        let l = open().unwrap();
+        assert_eq!(
+            (l.get("b"), l.get("c")),
+            (
+                Some(Outcome::Failure("no onset".into())),
+                Some(Outcome::Row(3.0))
+            )
+        );
+        // rows of another layout are ignored
+        assert_eq!(
+            Ledger::<f64>::open(dir.path(), "l", None, 2)
+                .unwrap()
+                .get("a"),
+            None
+        );
     }
 
     /// Shards append to their own files; every reader sees them all.
@@ -200,18 +267,18 @@ mod tests {
     fn shards_write_their_own_files_and_read_all() {
         let dir = tempfile::tempdir().unwrap();
         let shard = |index| Some(Shard { index, count: 2 });
-        Ledger::<f64>::open(dir.path(), "l", shard(0))
+        Ledger::<f64>::open(dir.path(), "l", shard(0), 1)
             .unwrap()
             .record("a", Outcome::Row(1.0))
             .unwrap();
-        Ledger::<f64>::open(dir.path(), "l", shard(1))
+        Ledger::<f64>::open(dir.path(), "l", shard(1), 1)
             .unwrap()
             .record("b", Outcome::Row(2.0))
             .unwrap();
         assert!(dir.path().join("l.shard-1-of-2.jsonl").exists());
         assert!(dir.path().join("l.shard-2-of-2.jsonl").exists());
         assert!(!dir.path().join("l.jsonl").exists());
-        let all = Ledger::<f64>::open(dir.path(), "l", None).unwrap();
+        let all = Ledger::<f64>::open(dir.path(), "l", None, 1).unwrap();
         assert_eq!(all.get("a"), Some(Outcome::Row(1.0)));
         assert_eq!(all.get("b"), Some(Outcome::Row(2.0)));
     }

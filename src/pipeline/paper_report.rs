@@ -896,7 +896,7 @@ fn fig7(ctx: &Context, w: &mut String) -> Result<()> {
         let (lo, hi) = c.means.iter().fold((1.0f64, 0.0f64), |(l, h), m| {
             (l.min(m.phi.0), h.max(m.phi.0))
         });
-        if c.p == 1.0 {
+        if c.p == 1.0 && is_concave && (first.beta..=last.beta).contains(&vertex) {
             peaks.push((c.asphericity, vertex));
         }
         writeln!(
@@ -944,7 +944,7 @@ fn fig7(ctx: &Context, w: &mut String) -> Result<()> {
         .collect();
     writeln!(
         w,
-        "- The ellipsoids' peak (the parabola's vertex), for 𝒜 ≤ 0.15: {}; for 𝒜 > 0.2: {} (paper: near β = 1 at small 𝒜, at β > 1 for 𝒜 > 0.2; \"near\" here is 0.8 ≤ β ≤ 1.25).\n",
+        "- The ellipsoids' peak (the vertex of a concave parabola, inside the curve's β range), for 𝒜 ≤ 0.15: {}; for 𝒜 > 0.2: {} (paper: near β = 1 at small 𝒜, at β > 1 for 𝒜 > 0.2; \"near\" here is 0.8 ≤ β ≤ 1.25).\n",
         if small.is_empty() { "no curve".into() } else { small.join(", ") },
         if large.is_empty() { "no curve".into() } else { large.join(", ") },
     )?;

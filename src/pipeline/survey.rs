@@ -19,6 +19,11 @@ use std::path::PathBuf;
 /// `SEED + k`.
 pub const SEED: u64 = 2019;
 
+/// The version of [`PackingRow`]'s fields and of how they are measured, kept with each ledger
+/// line: bump it when either changes, so that committed rows are measured again rather than
+/// trusted (the cache key covers the engine, not the analysis).
+pub const ROW_LAYOUT: u32 = 1;
+
 /// One jammed packing, measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PackingRow {
@@ -332,6 +337,7 @@ pub fn compute_table(ctx: &Context, name: &str, entries: &[Entry]) -> Result<Com
         &ctx.ledger_dir(),
         &format!("survey-{}", ctx.scale),
         ctx.shard,
+        ROW_LAYOUT,
     )?;
     let keys = reqs
         .iter()
@@ -343,6 +349,9 @@ pub fn compute_table(ctx: &Context, name: &str, entries: &[Entry]) -> Result<Com
     let todo_reqs: Vec<PackRequest> = todo.iter().map(|&k| reqs[k].clone()).collect();
     let record = |t: usize, p: &Packing| {
         let k = todo[t];
+        if ledger.get(&keys[k]).is_some() {
+            return Ok(()); // recorded as it finished
+        }
         let r = row(ctx, &entries[k / seeds], &reqs[k], p)?;
         ledger.record(&keys[k], Outcome::Row(r))
     };

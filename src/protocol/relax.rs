@@ -1,5 +1,6 @@
 //! One minimisation of the compression, to a verdict: unjammed (U/N < U_tol), jammed (the
-//! force balance below Δ with U/N > U_tol), or unresolved (an error naming what ran).
+//! force balance below Δ with U/N > U_tol, or, after every round, the cusp-limited verdict of
+//! aligned faces: `policy::cusp_limited`), or unresolved (an error naming what ran).
 //!
 //! A stalled minimiser looks jammed (physics.md), so force balance is tested on the actual
 //! gradient, and a minimiser that stalls or fails its line search hands over to the second one

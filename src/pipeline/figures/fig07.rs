@@ -70,12 +70,7 @@ pub struct Curve {
 /// the solver puts them within 1e-9).
 pub fn curves(rows: &[PackingRow]) -> Vec<Curve> {
     let means = survey::by_shape(rows);
-    let mut targets: Vec<(f64, f64)> = catalogue::FIG7_ASPHERICITIES
-        .iter()
-        .map(|&a| (1.0, a))
-        .collect();
-    targets.extend([0.75, 0.85].map(|p| (p, catalogue::FIG7_SE_ASPHERICITY)));
-    targets
+    catalogue::fig7_targets()
         .into_iter()
         .map(|(p, a)| {
             let mut on: Vec<ShapeMean> = means
@@ -148,7 +143,10 @@ impl Surface {
             .collect();
         let t = delaunator::triangulate(&input);
         if t.triangles.is_empty() {
-            bail!("fig7: the shapes' (A, ln beta) points are collinear: no surface to draw");
+            bail!(
+                "fig7: {} shapes, all on one line in (A, ln beta): no surface to draw",
+                pts.len()
+            );
         }
         let triangles = t
             .triangles
