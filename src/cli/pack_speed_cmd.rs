@@ -32,6 +32,9 @@ pub struct PackSpeedArgs {
     /// data/cube_superballs.csv for that set.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Only summarise and chart the table as it stands (for a run stopped part-way).
+    #[arg(long)]
+    replot: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -60,26 +63,30 @@ pub fn run(args: PackSpeedArgs) -> Result<ExitCode> {
     let out = args.out.unwrap_or_else(|| PathBuf::from(default_out));
     let t0 = std::time::Instant::now();
     let shapes = set.entries();
-    let rows = pack_speed::run(
-        &out,
-        &shapes,
-        args.n,
-        args.seeds,
-        args.jobs,
-        |r, k, total| {
-            let elapsed = t0.elapsed().as_secs_f64();
-            let eta = elapsed / k as f64 * (total - k) as f64;
-            let what = if r.error.is_empty() {
-                format!("φ_J {:.4}, z {:.3}", r.phi, r.z)
-            } else {
-                format!("failed: {}", r.error)
-            };
-            eprintln!(
+    let rows = if args.replot {
+        crate::io::files::read_csv(&out)?
+    } else {
+        pack_speed::run(
+            &out,
+            &shapes,
+            args.n,
+            args.seeds,
+            args.jobs,
+            |r, k, total| {
+                let elapsed = t0.elapsed().as_secs_f64();
+                let eta = elapsed / k as f64 * (total - k) as f64;
+                let what = if r.error.is_empty() {
+                    format!("φ_J {:.4}, z {:.3}", r.phi, r.z)
+                } else {
+                    format!("failed: {}", r.error)
+                };
+                eprintln!(
             "[{k}/{total}, ETA {eta:.0} s] p = {} ({}, {}) seed {}: {:.1} s, {} evaluations, {what}",
             r.p, r.w1, r.w2, r.seed, r.wall_s, r.energy_evaluations
         );
-        },
-    )?;
+            },
+        )?
+    };
     match pack_speed::summary(&rows) {
         Some((median, max, k)) => eprintln!(
             "{k} packings of engine {}: median {median:.1} s, slowest {max:.1} s on one core ({})",
