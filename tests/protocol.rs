@@ -484,3 +484,34 @@ fn towards_interpolates_between_two_packings() {
     let m = a.towards(&c, 0.5).unwrap();
     assert!((m.centers[1] - (a.centers[1] + b.centers[1]) * 0.5).norm() < tol);
 }
+
+/// The paper's force-only balance leaves the torques out: equal to the full balance for
+/// spheres (three coordinates a particle), below it for an overlapping superellipsoid state
+/// (each particle's net force is part of its generalised force, and the torques are not zero).
+#[test]
+fn translational_balance_is_the_force_part_of_the_balance() {
+    use superjam::energy::translational_balance;
+    for (shape, strict) in [
+        (Shape::sphere(1.0).unwrap(), false),
+        (Shape::new(1.5, [0.8, 1.0, 1.25]).unwrap(), true),
+    ] {
+        let mut s = random_dilute(&shape, 32, 0.3, 4).unwrap();
+        let l = s.pbc.length() * (0.3f64 / 0.7).cbrt();
+        s.rescale_box(l).unwrap();
+        let k = s.coords_per_particle();
+        let mut g = vec![0.0; k * s.n()];
+        assert!(
+            s.energy_grad(&mut g).unwrap() > 0.0,
+            "the test needs overlaps"
+        );
+        let (full, forces) = (
+            force_balance(&g, k, s.last_contacts()),
+            translational_balance(&g, k, s.last_contacts()),
+        );
+        if strict {
+            assert!(forces < full && forces > 0.0, "{forces} vs {full}");
+        } else {
+            assert_eq!(forces, full);
+        }
+    }
+}

@@ -79,7 +79,6 @@ impl<R: Serialize + DeserializeOwned + Clone> Ledger<R> {
             shards.sort();
             files.extend(shards);
         }
-        files.dedup();
         let mut entries = HashMap::new();
         let mut other_layout = 0;
         for f in &files {

@@ -248,13 +248,7 @@ impl Figure for Fig7 {
             let pts: Vec<(f64, f64)> = c.means.iter().map(|m| (lb(m.beta), m.phi.0)).collect();
             chart
                 .draw_series(c.means.iter().filter(|m| m.seeds > 1).map(|m| {
-                    PathElement::new(
-                        vec![
-                            (lb(m.beta), m.phi.0 - m.phi.1),
-                            (lb(m.beta), m.phi.0 + m.phi.1),
-                        ],
-                        col.stroke_width(1),
-                    )
+                    style::error_bar(lb(m.beta), m.phi.0 - m.phi.1, m.phi.0 + m.phi.1, col)
                 }))
                 .map_err(err)?;
             chart
@@ -276,14 +270,12 @@ impl Figure for Fig7 {
                 }))
                 .map_err(err)?;
         }
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(0.0, y_lo - pad), (0.0, y_hi + pad)],
-                6,
-                6,
-                BLACK.stroke_width(1),
-            ))
-            .map_err(err)?;
+        style::dashed(
+            &mut chart,
+            vec![(0.0, y_lo - pad), (0.0, y_hi + pad)],
+            BLACK,
+            6,
+        )?;
         plot::legend(&mut chart, SeriesLabelPosition::LowerMiddle, 14)?;
 
         // (b) φ_J over (𝒜, β)
@@ -346,14 +338,7 @@ impl Figure for Fig7 {
                     .map(|m| Circle::new((m.asphericity, lb(m.beta)), 2, BLACK.filled())),
             )
             .map_err(err)?;
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(0.0, 0.0), (a_max, 0.0)],
-                8,
-                6,
-                BLACK.stroke_width(2),
-            ))
-            .map_err(err)?;
+        style::dashed(&mut chart, vec![(0.0, 0.0), (a_max, 0.0)], BLACK, 8)?;
         // colour bar: one box per level
         let mut key = ChartBuilder::on(&map)
             .margin_top(60)
